@@ -1,0 +1,121 @@
+// frmdem command line: run, check, plugins, bench.
+#include "bench.hpp"
+
+#include <frmdem/config.hpp>
+#include <frmdem/registry.hpp>
+#include <frmdem/run.hpp>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <filesystem>
+#include <iostream>
+
+namespace fs = std::filesystem;
+using namespace frmdem;
+
+namespace {
+
+void print_specs(const std::vector<config::ParamSpec>& specs, const char* indent) {
+  for (const auto& s : specs) {
+    fmt::print("{}{:<16} {:<10} default {:<14} {}\n", indent, s.name, s.unit.empty() ? "-" : s.unit,
+               s.default_value ? *s.default_value : "(required)", s.meaning);
+  }
+}
+
+int cmd_plugins(const std::vector<std::string>& extra) {
+  PluginRegistry reg;
+  std::vector<fs::path> ex(extra.begin(), extra.end());
+  reg.scan(PluginRegistry::default_search_path(ex));
+  if (reg.plugins().empty()) fmt::print("no plugins found\n");
+  for (PluginKind kind : {PluginKind::Boundary, PluginKind::Criterion, PluginKind::Layout}) {
+    for (const auto& p : reg.plugins()) {
+      if (p.info.kind != kind) continue;
+      fmt::print("{} {} (version {}, {})\n  {}\n", to_string(kind), p.info.name, p.info.version, p.path.string(),
+                 p.info.summary);
+      if (!p.info.params.empty()) {
+        fmt::print("  parameters:\n");
+        print_specs(p.info.params, "    ");
+      }
+      if (!p.info.controls.empty()) {
+        fmt::print("  stage settings (protocol[].boundaries.<name>):\n");
+        print_specs(p.info.controls, "    ");
+      }
+    }
+  }
+  for (const auto& problem : reg.problems()) fmt::print(stderr, "warning: {}\n", problem);
+  return 0;
+}
+
+int report(const std::exception& e) {
+  fmt::print(stderr, "error: {}\n", e.what());
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"frmdem: discrete element simulation of crushable granular materials"};
+  app.set_version_flag("--version", std::string("frmdem ") + FRMDEM_VERSION);
+  app.require_subcommand(1);
+
+  std::string run_file, out_dir;
+  int threads = 0;
+  bool quiet = false;
+  auto* run = app.add_subcommand("run", "run a YAML file and write its run folder");
+  run->add_option("file", run_file, "run file (YAML)")->required()->check(CLI::ExistingFile);
+  run->add_option("--out", out_dir, "run folder (default: runs/<file name without extension>)");
+  run->add_option("--threads", threads, "threads (overrides the file)");
+  run->add_flag("--quiet", quiet, "no progress lines");
+
+  std::string check_file;
+  auto* check = app.add_subcommand("check", "validate a YAML run file without running it");
+  check->add_option("file", check_file, "run file (YAML)")->required()->check(CLI::ExistingFile);
+
+  std::vector<std::string> plugin_dirs;
+  auto* plugins = app.add_subcommand("plugins", "list every plugin found, with its parameters");
+  plugins->add_option("--path", plugin_dirs, "extra plugin folders to search first");
+
+  BenchOptions bo;
+  auto* bench = app.add_subcommand("bench", "time a benchmark scene (x y z r per line) with the bench physics");
+  bench->add_option("scene", bo.scene, "scene file (.xyzr)")->required()->check(CLI::ExistingFile);
+  bench->add_option("--steps", bo.steps, "steps")->default_val(1000);
+  bench->add_option("--dt", bo.dt, "time step, s")->required();
+  bench->add_option("--threads", bo.threads, "threads")->default_val(1);
+  bench->add_option("--skin", bo.skin, "Verlet skin, m")->default_val(1e-4);
+
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    if (*run) {
+      PluginRegistry reg;
+      reg.scan(plugin_search_path(run_file));
+      RunSpec spec = load_run_spec(run_file, reg);
+      RunOptions opt;
+      opt.out_dir = out_dir;
+      opt.threads = threads;
+      opt.quiet = quiet;
+      return execute_run(spec, reg, opt);
+    }
+    if (*check) {
+      PluginRegistry reg;
+      reg.scan(plugin_search_path(check_file));
+      RunSpec spec = load_run_spec(check_file, reg);
+      fmt::print("{}: OK ({} boundaries, {} stages)\n", check_file, spec.boundary_names.size(), spec.stages.size());
+      return 0;
+    }
+    if (*plugins) return cmd_plugins(plugin_dirs);
+    if (*bench) {
+      PluginRegistry reg;
+      reg.scan(PluginRegistry::default_search_path());
+      return run_bench(bo, reg);
+    }
+  } catch (const config::ConfigError& e) {
+    return report(e);
+  } catch (const PluginError& e) {
+    return report(e);
+  } catch (const std::exception& e) {
+    return report(e);
+  }
+  return 0;
+}

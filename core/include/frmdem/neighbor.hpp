@@ -1,0 +1,70 @@
+// Neighbour search for wide size distributions: a hierarchical grid (one
+// level per size class, cell = twice the largest radius of the level plus the
+// skin), searched from each particle's level to the coarser ones, so the work
+// stays O(N) for size ratios of 12 and more. A Verlet skin decides when to
+// rebuild; tangential history is carried across rebuilds by particle ids.
+#pragma once
+#include <frmdem/particles.hpp>
+#include <frmdem/types.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <utility>
+#include <vector>
+
+namespace frmdem {
+
+class NeighborList {
+ public:
+  NeighborList() = default;
+  explicit NeighborList(double skin) : skin_(skin) {}
+
+  void set_skin(double skin) { skin_ = skin; }
+  double skin() const { return skin_; }
+
+  // Every pair with |x_i - x_j| < r_i + r_j + skin, each pair once.
+  // Pairs that were in the previous list keep their `shear` (matched by ids,
+  // not indices, so adds, removes and re-sorts in between are fine).
+  void build(const Particles& p);
+  // True if a particle moved more than skin/2 since the last build, the
+  // particle count changed, or a radius grew past what the skin covers.
+  bool needs_rebuild(const Particles& p) const;
+
+  std::size_t size() const { return pi.size(); }
+
+  // Pair arrays (structure of arrays).
+  std::vector<Index> pi, pj;   // pi is the owner; both valid indices into the particles
+  std::vector<Vec3> shear;     // tangential spring displacement (history), m
+  std::vector<std::uint8_t> touching;  // 1 if in contact at the last force pass
+
+  // For a deterministic force gather: the pairs incident to each particle, in
+  // a fixed order. inc[inc_offset[i] .. inc_offset[i+1]) holds
+  // (pair index << 1) | side, side 0 if i == pi[pair], 1 if i == pj[pair].
+  std::vector<std::uint32_t> inc_offset, inc;
+
+  // Statistics for logs and benchmarks.
+  std::uint64_t builds() const { return builds_; }
+  int levels() const { return levels_; }
+  // Suggested order of particles for memory locality (cell order of the last
+  // build); the owner of the particles may apply it with Particles::permute
+  // and must then call build() again.
+  const std::vector<Index>& locality_order() const { return order_; }
+
+ private:
+  double skin_ = 0;
+  double skin_at_build_ = 0;  // set_skin() after a build forces the next rebuild
+  std::vector<Vec3> pos_at_build_;
+  std::vector<double> radius_at_build_;
+  std::vector<Id> id_at_build_;
+  std::vector<Index> order_;
+  std::uint64_t builds_ = 0;
+  int levels_ = 0;
+  // Scratch kept between builds to avoid reallocation.
+  struct Scratch;
+  std::shared_ptr<Scratch> scratch_;
+};
+
+// All pairs with |x_i - x_j| < r_i + r_j + skin by brute force (tests).
+std::vector<std::pair<Id, Id>> brute_force_pairs(const Particles& p, double skin);
+
+}  // namespace frmdem

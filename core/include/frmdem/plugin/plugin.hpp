@@ -1,0 +1,48 @@
+// What every plugin library exports: one entry, checked for the API version
+// before anything else in it is touched.
+//
+//   FRMDEM_PLUGIN(my_entry)   // in the plugin's one .cpp
+//
+// where `const frmdem::PluginEntry* my_entry()` returns a static entry.
+#pragma once
+#include <frmdem/config.hpp>
+#include <frmdem/plugin/boundary.hpp>
+#include <frmdem/plugin/criterion.hpp>
+#include <frmdem/plugin/layout.hpp>
+
+#include <boost/dll/alias.hpp>
+
+#include <string>
+#include <vector>
+
+namespace frmdem {
+
+// Bumped on any change of the plugin headers that breaks binary compatibility.
+inline constexpr int kPluginApiVersion = 1;
+
+enum class PluginKind { Criterion, Layout, Boundary };
+const char* to_string(PluginKind k);
+
+struct PluginInfo {
+  std::string name;      // as written in YAML
+  PluginKind kind = PluginKind::Boundary;
+  std::string version;   // the plugin's own version
+  std::string summary;   // one line
+  std::vector<config::ParamSpec> params;    // construction parameters
+  std::vector<config::ParamSpec> controls;  // per-stage settings (boundaries)
+};
+
+struct PluginEntry {
+  int api_version;  // first member: read before anything else
+  PluginInfo (*info)();
+  // The factory of the plugin's kind is non-null; the others are null.
+  Boundary* (*make_boundary)(const config::Params&);
+  Criterion* (*make_criterion)(const config::Params&);
+  Layout* (*make_layout)(const config::Params&);
+};
+
+using PluginEntryFn = const PluginEntry*();
+
+}  // namespace frmdem
+
+#define FRMDEM_PLUGIN(entry_function) BOOST_DLL_ALIAS(entry_function, frmdem_plugin_entry)

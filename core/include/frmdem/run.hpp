@@ -1,0 +1,67 @@
+// A run: a YAML file validated against the kernel's and the plugins'
+// declarations, turned into a Simulation, driven through its protocol stages,
+// and written to a run folder.
+#pragma once
+#include <frmdem/config.hpp>
+#include <frmdem/registry.hpp>
+#include <frmdem/simulation.hpp>
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace frmdem {
+
+struct RunOptions {
+  std::filesystem::path out_dir;  // empty: runs/<yaml stem>
+  int threads = 0;                // > 0 overrides the file
+  bool quiet = false;             // no progress lines on stdout
+};
+
+struct StageSpec {
+  std::string name;
+  config::Params params;                                        // the stage's own keys
+  std::vector<std::pair<std::size_t, config::Params>> controls;  // boundary index -> settings
+  double max_time = 0;             // s, 0: none
+  std::uint64_t max_steps = 0;     // 0: none
+  double settle_ke = 0;            // J per particle; 0: not a stop condition
+  double settle_unbalanced = 0;    // 0: not a stop condition
+  double settle_after = 0;         // s: settle checks start after this stage time
+  double output_every = 0;         // s of simulated time between timeseries rows
+  double vtk_every = 0;            // s between VTK frames; 0: at stage end only
+};
+
+// Everything a run needs, validated. Building it loads the plugins.
+struct RunSpec {
+  std::filesystem::path file;
+  std::string name;
+  std::uint64_t seed = 1;
+  int threads = 1;
+  KernelSettings kernel;
+  bool domain_given = false;
+  config::Params particles;
+  std::vector<std::string> boundary_names, boundary_types;
+  std::vector<config::Params> boundary_params;
+  std::vector<StageSpec> stages;
+  config::Params output;
+  YAML::Node resolved;  // config.resolved.yaml
+};
+
+// The kernel's own declarations, for `frmdem check` and the docs.
+const std::vector<config::ParamSpec>& top_level_spec();
+
+// Parses and validates; throws config::ConfigError (file:line:column) or PluginError.
+RunSpec load_run_spec(const std::filesystem::path& file, PluginRegistry& registry);
+
+// Builds the simulation (particles, boundaries) of a spec.
+std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry& registry);
+
+// Runs a validated spec; writes the run folder. Returns the process exit code
+// (0 done, 3 numerical blow-up, 130 interrupted).
+int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions& options);
+
+// Search path for a run file: its plugin_path entries, then the defaults.
+std::vector<std::filesystem::path> plugin_search_path(const std::filesystem::path& file);
+
+}  // namespace frmdem

@@ -1,0 +1,330 @@
+// Driving a validated run through its stages and writing the run folder.
+#include <frmdem/io.hpp>
+#include <frmdem/run.hpp>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+
+namespace frmdem {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+std::atomic<int> g_signal{0};
+extern "C" void on_signal(int s) { g_signal.store(s); }
+
+std::string hms(double s) {
+  if (!(s >= 0) || s > 1e7) return "--:--";
+  const long t = static_cast<long>(s + 0.5);
+  return t >= 3600 ? fmt::format("{}:{:02d}:{:02d}", t / 3600, (t / 60) % 60, t % 60)
+                   : fmt::format("{}:{:02d}", t / 60, t % 60);
+}
+
+// Writes a run's files; owns the open streams.
+class RunFolder {
+ public:
+  RunFolder(const fs::path& dir, const Simulation& sim, bool vtk) : dir_(dir), vtk_(vtk) {
+    fs::create_directories(dir_);
+    if (vtk_) fs::create_directories(dir_ / "vtk");
+    log_.open(dir_ / "log.txt", std::ios::app);
+    columns_ = {"step", "time", "stage", "particles", "contacts", "wall_contacts", "kinetic_energy",
+                "elastic_energy", "gravity_energy", "unbalanced_force_ratio", "dt", "max_overlap_ratio"};
+    for (std::size_t k = 0; k < sim.boundary_count(); ++k) {
+      const std::string& n = sim.boundary_name(k);
+      for (const char* c : {"_stress", "_force_x", "_force_y", "_force_z", "_x", "_y", "_z", "_contacts"})
+        columns_.push_back(n + c);
+    }
+    csv_ = std::make_unique<io::CsvWriter>(dir_ / "timeseries.csv", columns_);
+    if (vtk_) {
+      particles_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "particles.pvd");
+      if (sim.boundary_count()) walls_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "walls.pvd");
+    }
+  }
+
+  void log(const std::string& line, bool to_stdout) {
+    if (to_stdout) { std::fputs((line + "\n").c_str(), stdout); std::fflush(stdout); }
+    log_ << line << '\n';
+    log_.flush();
+  }
+
+  void row(const Simulation& sim, const std::string& stage) {
+    std::vector<io::CsvCell> r;
+    r.reserve(columns_.size());
+    r.insert(r.end(), {io::CsvCell(sim.step_count()), io::CsvCell(sim.time()), io::CsvCell(stage),
+                       io::CsvCell(sim.particles.size()), io::CsvCell(sim.pair_contacts()),
+                       io::CsvCell(sim.wall_contact_count()), io::CsvCell(sim.kinetic_energy()),
+                       io::CsvCell(sim.elastic_energy()), io::CsvCell(sim.gravity_energy()),
+                       io::CsvCell(sim.unbalanced_force_ratio()), io::CsvCell(sim.dt()),
+                       io::CsvCell(sim.max_overlap_ratio())});
+    for (std::size_t k = 0; k < sim.boundary_count(); ++k) {
+      const BoundaryState s = sim.boundary(k).state();
+      for (double v : {s.stress, s.force.x(), s.force.y(), s.force.z(), s.position.x(), s.position.y(), s.position.z()})
+        r.emplace_back(v);
+      r.emplace_back(s.contacts);
+    }
+    csv_->row(std::span<const io::CsvCell>(r));
+  }
+
+  void vtk_frame(const Simulation& sim, const std::string& stage) {
+    if (!vtk_) return;
+    const std::string base = fmt::format("{:06d}", frame_++);
+    io::ParticleVtkOptions o;
+    o.displacement = true;
+    o.angular_velocity = true;
+    o.force = true;
+    const std::string pf = "vtk/particles_" + base + ".vtp";
+    io::write_particles_vtp(dir_ / pf, sim.particles, o);
+    particles_pvd_->add(sim.time(), pf);
+    if (walls_pvd_) {
+      SurfaceMesh mesh;
+      for (std::size_t k = 0; k < sim.boundary_count(); ++k) sim.boundary(k).mesh(mesh);
+      const std::string wf = "vtk/walls_" + base + ".vtp";
+      io::write_mesh_vtp(dir_ / wf, mesh);
+      walls_pvd_->add(sim.time(), wf);
+    }
+    (void)stage;
+  }
+
+  // Packing plus contact history: enough to look at and to start from.
+  void checkpoint(const Simulation& sim, const fs::path& sub, const std::string& why) {
+    const fs::path d = dir_ / sub;
+    fs::create_directories(d);
+    io::write_packing(d / "packing.csv", sim.particles,
+                      {{"frmdem", FRMDEM_VERSION}, {"time", fmt::format("{:.17g}", sim.time())},
+                       {"step", std::to_string(sim.step_count())}, {"reason", why}});
+    std::string hist = "id_i,id_j,shear_x,shear_y,shear_z\n";
+    const auto& nb = sim.neighbors;
+    for (std::size_t k = 0; k < nb.size(); ++k) {
+      if (!nb.touching[k]) continue;
+      hist += fmt::format("{},{},{:.17g},{:.17g},{:.17g}\n", sim.particles.id[nb.pi[k]], sim.particles.id[nb.pj[k]],
+                          nb.shear[k].x(), nb.shear[k].y(), nb.shear[k].z());
+    }
+    io::write_file_atomic(d / "contacts.csv", hist);
+    YAML::Node st;
+    st["time"] = sim.time();
+    st["step"] = sim.step_count();
+    st["reason"] = why;
+    for (std::size_t k = 0; k < sim.boundary_count(); ++k) st["boundaries"][sim.boundary_name(k)] = sim.boundary(k).save();
+    YAML::Emitter em;
+    em << st;
+    io::write_file_atomic(d / "state.yaml", std::string(em.c_str()) + "\n");
+  }
+
+  const fs::path& dir() const { return dir_; }
+
+ private:
+  fs::path dir_;
+  bool vtk_;
+  std::ofstream log_;
+  std::vector<std::string> columns_;
+  std::unique_ptr<io::CsvWriter> csv_;
+  std::unique_ptr<io::PvdSeries> particles_pvd_, walls_pvd_;
+  int frame_ = 0;
+};
+
+}  // namespace
+
+int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions& options) {
+  // Everything that can fail on input fails before the folder is touched.
+  std::unique_ptr<Simulation> sim = build_simulation(spec, registry);
+  if (options.threads > 0) sim->set_threads(options.threads);
+  const fs::path dir = options.out_dir.empty() ? fs::path("runs") / spec.name : options.out_dir;
+  const bool vtk = spec.output.boolean("vtk");
+  const double progress_every = spec.output.quantity("progress_every");
+  const auto health_every = static_cast<std::uint64_t>(spec.output.integer("health_every"));
+
+  YAML::Node resolved = YAML::Clone(spec.resolved);
+  resolved["frmdem_version"] = FRMDEM_VERSION;
+  resolved["source_file"] = fs::absolute(spec.file).lexically_normal().string();
+  if (options.threads > 0) resolved["threads"] = options.threads;
+  fs::create_directories(dir);
+  {
+    YAML::Emitter em;
+    em << resolved;
+    io::write_file_atomic(dir / "config.resolved.yaml", std::string(em.c_str()) + "\n");
+  }
+  RunFolder out(dir, *sim, vtk);
+  const bool quiet = options.quiet;
+  out.log(fmt::format("frmdem {} run '{}': {} particles, {} boundaries, {} stages, {} thread(s), output {}",
+                      FRMDEM_VERSION, spec.name, sim->particles.size(), sim->boundary_count(), spec.stages.size(),
+                      sim->settings().threads, dir.string()),
+          !quiet);
+
+  g_signal.store(0);
+  auto old_int = std::signal(SIGINT, on_signal);
+  auto old_term = std::signal(SIGTERM, on_signal);
+  struct Restore {
+    decltype(old_int) a, b;
+    ~Restore() { std::signal(SIGINT, a); std::signal(SIGTERM, b); }
+  } restore{old_int, old_term};
+
+  const auto wall0 = Clock::now();
+  double particle_steps = 0;
+  sim->init();
+  out.log(fmt::format("time step {:.4g} s (Rayleigh x {} at r_min = {:.4g} m), skin {:.4g} m, {} neighbour levels",
+                      sim->dt(), spec.kernel.dt_safety, sim->particles.min_radius(), sim->settings().skin,
+                      sim->neighbors.levels()),
+          !quiet);
+  nlohmann::json stages = nlohmann::json::array();
+  std::string status = "completed", message;
+  int exit_code = 0;
+  const double initial_energy = sim->kinetic_energy();
+  (void)initial_energy;
+
+  for (std::size_t si = 0; si < spec.stages.size() && exit_code == 0; ++si) {
+    const StageSpec& st = spec.stages[si];
+    for (const auto& [bi, ctl] : st.controls) sim->boundary(bi).control(ctl);
+    if (st.params.given("gravity")) {
+      const auto g = st.params.quantities("gravity");
+      sim->set_gravity(Vec3(g[0], g[1], g[2]));
+    } else {
+      sim->set_gravity(spec.kernel.gravity);
+    }
+    sim->bus.publish(StageBegin{*sim, si, st.name});
+    const double t0 = sim->time();
+    const std::uint64_t s0 = sim->step_count();
+    const auto stage_wall0 = Clock::now();
+    const double out_every = st.output_every > 0 ? st.output_every : (st.max_time > 0 ? st.max_time / 100 : 0);
+    const std::uint64_t out_steps = out_every > 0 ? 0 : std::max<std::uint64_t>(1, st.max_steps / 100);
+    double next_out = t0, next_vtk = t0;
+    std::uint64_t next_out_step = s0;
+    auto last_progress = Clock::now();
+    std::string reason;
+    out.log(fmt::format("stage {} '{}' begins at t = {:.6g} s", si + 1, st.name, t0), !quiet);
+    for (;;) {
+      const double ts = sim->time() - t0;
+      const std::uint64_t ns = sim->step_count() - s0;
+      if (out_every > 0 ? sim->time() >= next_out - 1e-12 * out_every : ns >= next_out_step - s0) {
+        out.row(*sim, st.name);
+        if (out_every > 0) next_out += out_every;
+        else next_out_step += out_steps;
+      }
+      if (st.vtk_every > 0 && sim->time() >= next_vtk - 1e-12 * st.vtk_every) {
+        out.vtk_frame(*sim, st.name);
+        next_vtk += st.vtk_every;
+      }
+      if (st.max_time > 0 && ts >= st.max_time * (1 - 1e-12)) { reason = "time limit"; break; }
+      if (st.max_steps > 0 && ns >= st.max_steps) { reason = "step limit"; break; }
+      if ((st.settle_ke > 0 || st.settle_unbalanced > 0) && ts >= st.settle_after && ns % 100 == 0 && ns > 0) {
+        const bool ke_ok = st.settle_ke == 0 || sim->kinetic_energy() / sim->particles.size() < st.settle_ke;
+        const bool ub_ok = st.settle_unbalanced == 0 || sim->unbalanced_force_ratio() < st.settle_unbalanced;
+        if (ke_ok && ub_ok) { reason = "settled"; break; }
+      }
+      if (const int sig = g_signal.load()) {
+        reason = sig == SIGINT ? "interrupted (SIGINT)" : "terminated (SIGTERM)";
+        status = "interrupted";
+        exit_code = 130;
+        break;
+      }
+      if (ns % health_every == 0) {
+        if (auto bad = sim->check_health()) {
+          reason = "numerical blow-up";
+          status = "blowup";
+          message = bad->what;
+          exit_code = 3;
+          break;
+        }
+      }
+      sim->step();
+      particle_steps += static_cast<double>(sim->particles.size());
+      const auto now = Clock::now();
+      if (!quiet && std::chrono::duration<double>(now - last_progress).count() >= progress_every) {
+        last_progress = now;
+        const double el = std::chrono::duration<double>(now - stage_wall0).count();
+        double frac = 0;
+        if (st.max_time > 0) frac = (sim->time() - t0) / st.max_time;
+        if (st.max_steps > 0) frac = std::max(frac, double(sim->step_count() - s0) / st.max_steps);
+        const double eta = frac > 0 ? el * (1 - frac) / frac : -1;
+        out.log(fmt::format("{:>10}  step {:>9}  t {:.5f} s  particles {}  contacts {}  KE {:.3e} J  "
+                            "unbalanced {:.3g}  {:.0f}%  ETA {}{}",
+                            st.name, sim->step_count(), sim->time(), sim->particles.size(),
+                            sim->pair_contacts() + sim->wall_contact_count(), sim->kinetic_energy(),
+                            sim->unbalanced_force_ratio(), 100 * frac, hms(eta),
+                            st.settle_ke > 0 || st.settle_unbalanced > 0 ? " (or when settled)" : ""),
+                true);
+      }
+    }
+    out.row(*sim, st.name);
+    if (exit_code == 0 || exit_code == 130) out.vtk_frame(*sim, st.name);
+    const double stage_wall = std::chrono::duration<double>(Clock::now() - stage_wall0).count();
+    sim->bus.publish(StageEnd{*sim, si, st.name, reason});
+    out.log(fmt::format("stage {} '{}' ends: {} at t = {:.6g} s after {} steps ({:.1f} s wall)", si + 1, st.name,
+                        reason, sim->time(), sim->step_count() - s0, stage_wall),
+            !quiet);
+    if (exit_code == 3) out.log("error: " + message, true);
+    stages.push_back({{"name", st.name},
+                      {"end_reason", reason},
+                      {"start_time", t0},
+                      {"end_time", sim->time()},
+                      {"steps", sim->step_count() - s0},
+                      {"wall_seconds", stage_wall},
+                      {"kinetic_energy", sim->kinetic_energy()},
+                      {"unbalanced_force_ratio", sim->unbalanced_force_ratio()}});
+  }
+
+  const double wall = std::chrono::duration<double>(Clock::now() - wall0).count();
+  if (exit_code == 0) {
+    io::write_packing(dir / "packing.csv", sim->particles,
+                      {{"frmdem", FRMDEM_VERSION}, {"run", spec.name}, {"time", fmt::format("{:.17g}", sim->time())}});
+  } else {
+    out.checkpoint(*sim, "checkpoint", status);
+    out.log(fmt::format("checkpoint written to {}", (dir / "checkpoint").string()), true);
+  }
+  sim->bus.publish(RunEnd{*sim, status});
+  nlohmann::json summary = {
+      {"frmdem_version", FRMDEM_VERSION},
+      {"name", spec.name},
+      {"status", status},
+      {"message", message},
+      {"seed", spec.seed},
+      {"threads", sim->settings().threads},
+      {"particles", sim->particles.size()},
+      {"steps", sim->step_count()},
+      {"time", sim->time()},
+      {"dt", sim->dt()},
+      {"kinetic_energy", sim->kinetic_energy()},
+      {"contacts", sim->pair_contacts()},
+      {"wall_contacts", sim->wall_contact_count()},
+      {"neighbor_builds", sim->neighbors.builds()},
+      {"wall_seconds", wall},
+      {"particle_steps_per_second", wall > 0 ? particle_steps / wall : 0.0},
+      {"stages", stages},
+  };
+  if (exit_code == 0) summary["packing"] = "packing.csv";
+  nlohmann::json bounds = nlohmann::json::object();
+  for (std::size_t k = 0; k < sim->boundary_count(); ++k) {
+    const BoundaryState s = sim->boundary(k).state();
+    nlohmann::json b = {{"mode", s.mode}, {"stress", s.stress}, {"force", {s.force.x(), s.force.y(), s.force.z()}},
+                        {"position", {s.position.x(), s.position.y(), s.position.z()}}, {"contacts", s.contacts}};
+    for (const auto& [key, v] : s.geometry) b["geometry"][key] = v;
+    bounds[sim->boundary_name(k)] = b;
+  }
+  summary["boundaries"] = bounds;
+  // Packing height and solid fraction help judge a deposition at a glance.
+  if (!sim->particles.empty()) {
+    double zmax = -1e300, zmin = 1e300, vol = 0;
+    for (std::size_t i = 0; i < sim->particles.size(); ++i) {
+      zmax = std::max(zmax, sim->particles.pos[i].z() + sim->particles.radius[i]);
+      zmin = std::min(zmin, sim->particles.pos[i].z() - sim->particles.radius[i]);
+      const double r = sim->particles.radius[i];
+      vol += 4.0 / 3.0 * M_PI * r * r * r;
+    }
+    summary["packing_z_range"] = {zmin, zmax};
+    summary["solid_volume"] = vol;
+  }
+  io::write_json_atomic(dir / "summary.json", summary);
+  out.log(fmt::format("run '{}' {}: {} steps, {:.1f} s wall, {:.3e} particle-steps/s", spec.name, status,
+                      sim->step_count(), wall, wall > 0 ? particle_steps / wall : 0.0),
+          !quiet);
+  return exit_code;
+}
+
+}  // namespace frmdem

@@ -1,0 +1,462 @@
+// Parsing and validating a run file against the kernel's and the plugins' declarations.
+#include <frmdem/generate.hpp>
+#include <frmdem/io.hpp>
+#include <frmdem/run.hpp>
+
+#include <fmt/format.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <cstdlib>
+
+namespace frmdem {
+
+using namespace config;
+namespace fs = std::filesystem;
+
+const std::vector<ParamSpec>& top_level_spec() {
+  static const std::vector<ParamSpec> spec = {
+      string("name", "", "run name (default: the file name without extension)"),
+      integer("seed", "1", "seed of every random stream (generation, strengths, fragment orientation)"),
+      integer("threads", "0", "OpenMP threads (0: all cores); results are identical for any count"),
+      node("plugin_path", false, "extra folders searched for plugin libraries, before FRMDEM_PLUGIN_PATH"),
+      node("material", false, "particle material (see `frmdem check --schema`)"),
+      vector3("gravity", "m/s^2", "[0, 0, -9.81]", "gravitational acceleration"),
+      node("time_step", false, "time-step settings"),
+      node("neighbor", false, "neighbour search settings"),
+      node("domain", false, "box outside which a particle stops the run (default: around the initial state)"),
+      node("particles", true, "where the particles come from: `from` a packing file or `generate`"),
+      node("boundaries", false, "list of boundaries, each with a name and a plugin `type`"),
+      node("protocol", true, "list of stages run in order"),
+      node("output", false, "what the run folder gets"),
+  };
+  return spec;
+}
+
+namespace {
+
+const std::vector<ParamSpec>& material_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        quantity("density", "kg/m^3", "2790 kg/m^3", "solid density"),
+        quantity("shear_modulus", "Pa", "0.08 GPa", "shear modulus G of the Hertz-Mindlin law"),
+        quantity("poisson_ratio", "", "0.3", "Poisson's ratio"),
+        quantity("friction", "", "0.57", "particle-particle Coulomb friction coefficient"),
+        quantity("restitution", "", "0.5", "normal coefficient of restitution (1: elastic)"),
+        quantity("rolling_friction", "", "0", "rolling resistance coefficient (0: off)"),
+        quantity("local_damping", "", "0", "Cundall local non-viscous damping (0: off; quasi-static work)"),
+    };
+    v[0].min = 1e-300; v[1].min = 1e-300; v[2].min = -1; v[2].max = 0.5; v[3].min = 0;
+    v[4].min = 1e-6; v[4].max = 1; v[5].min = 0; v[6].min = 0; v[6].max = 0.99;
+    return v;
+  }();
+  return s;
+}
+
+const std::vector<ParamSpec>& time_step_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        quantity("safety", "", "0.2", "fraction of the Rayleigh step at the smallest radius"),
+        quantity("fixed", "s", "0", "a fixed step instead (0: Rayleigh x safety)"),
+    };
+    v[0].min = 1e-6; v[0].max = 1; v[1].min = 0;
+    return v;
+  }();
+  return s;
+}
+
+const std::vector<ParamSpec>& neighbor_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        quantity("skin", "m", "0", "Verlet skin (0: 0.2 x the smallest radius)"),
+        integer("sort_every", "50", "re-sort particles for memory locality every this many rebuilds (0: never)"),
+    };
+    v[0].min = 0; v[1].min = 0;
+    return v;
+  }();
+  return s;
+}
+
+const std::vector<ParamSpec>& domain_spec() {
+  static const std::vector<ParamSpec> s = {
+      vector3("lo", "m", std::nullopt, "lower corner"),
+      vector3("hi", "m", std::nullopt, "upper corner"),
+  };
+  return s;
+}
+
+const std::vector<ParamSpec>& particles_spec() {
+  static const std::vector<ParamSpec> s = {
+      string("from", "", "packing file to start from (packing.csv of an earlier run, or x y z r .xyzr)"),
+      node("generate", false, "generate a specimen: count, grading, region"),
+  };
+  return s;
+}
+
+const std::vector<ParamSpec>& generate_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        integer("count", std::nullopt, "number of spheres"),
+        node("grading", true, "grading curve: `sizes` (sieve sizes) and `passing` (percent passing by mass)"),
+        node("region", true, "where to place them: shape cylinder (center, radius, z_min, z_max) or box (lo, hi)"),
+        integer("attempts", "200", "placement tries per sphere before giving up"),
+    };
+    v[0].min = 1; v[3].min = 1;
+    return v;
+  }();
+  return s;
+}
+
+const std::vector<ParamSpec>& grading_spec() {
+  static const std::vector<ParamSpec> s = {
+      quantity_list("sizes", "m", std::nullopt, "sieve sizes, ascending"),
+      quantity_list("passing", "", std::nullopt, "percent passing by mass at each size (\"30 %\" or 0.3)"),
+  };
+  return s;
+}
+
+const std::vector<ParamSpec>& region_spec() {
+  static const std::vector<ParamSpec> s = {
+      choice("shape", {"cylinder", "box"}, "cylinder", "region shape"),
+      vector3("center", "m", "[0, 0, 0]", "cylinder: a point of the vertical axis"),
+      quantity("radius", "m", "0", "cylinder radius"),
+      quantity("z_min", "m", "0", "cylinder bottom"),
+      quantity("z_max", "m", "0", "cylinder top"),
+      vector3("lo", "m", "[0, 0, 0]", "box lower corner"),
+      vector3("hi", "m", "[0, 0, 0]", "box upper corner"),
+  };
+  return s;
+}
+
+const std::vector<ParamSpec>& stage_spec() {
+  static const std::vector<ParamSpec> s = {
+      string("name", std::nullopt, "stage name (timeseries `stage` column, VTK file names)"),
+      node("boundaries", false, "per-boundary settings for this stage: {boundary name: {mode: ..., ...}}"),
+      node("stop", true, "when the stage ends: time and/or steps, optionally `settled`"),
+      node("output", false, "output intervals of this stage"),
+      vector3("gravity", "m/s^2", std::nullopt, "gravity during this stage (default: the run's)"),
+  };
+  return s;
+}
+
+const std::vector<ParamSpec>& stop_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        quantity("time", "s", "0", "stage duration limit (simulated time)"),
+        integer("steps", "0", "stage step limit"),
+        node("settled", false, "end early once settled: kinetic_energy (per particle), unbalanced_force, after"),
+    };
+    v[0].min = 0; v[1].min = 0;
+    return v;
+  }();
+  return s;
+}
+
+const std::vector<ParamSpec>& settled_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        quantity("kinetic_energy", "J", "0", "mean kinetic energy per particle below this (0: not checked)"),
+        quantity("unbalanced_force", "", "0", "unbalanced force ratio below this (0: not checked)"),
+        quantity("after", "s", "0", "start checking after this much stage time"),
+    };
+    v[0].min = 0; v[1].min = 0; v[2].min = 0;
+    return v;
+  }();
+  return s;
+}
+
+const std::vector<ParamSpec>& stage_output_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        quantity("every", "s", "0", "simulated time between timeseries rows (0: 1/100 of the stage time)"),
+        quantity("vtk_every", "s", "0", "simulated time between VTK frames (0: stage end only)"),
+    };
+    v[0].min = 0; v[1].min = 0;
+    return v;
+  }();
+  return s;
+}
+
+const std::vector<ParamSpec>& output_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        boolean("vtk", "true", "write VTK particle and wall files with .pvd series"),
+        quantity("progress_every", "s", "2 s", "wall-clock seconds between progress lines"),
+        integer("health_every", "100", "steps between checks for NaN, escaped particles and absurd overlaps"),
+    };
+    v[1].min = 0; v[2].min = 1;
+    return v;
+  }();
+  return s;
+}
+
+Params sub(const Params& parent, const std::string& key, const std::vector<ParamSpec>& spec, const std::string& file,
+           const std::string& context) {
+  if (parent.given(key)) return validate(parent.node(key), spec, file, context);
+  return validate(YAML::Node(YAML::NodeType::Map), spec, file, context);
+}
+
+[[noreturn]] void fail_at(const YAML::Node& n, const std::string& file, const std::string& msg) {
+  throw ConfigError(location_of(n, file), msg);
+}
+
+}  // namespace
+
+std::vector<fs::path> plugin_search_path(const fs::path& file) {
+  std::vector<fs::path> extra;
+  try {
+    YAML::Node root = load_file(file.string());
+    if (root.IsMap() && root["plugin_path"]) {
+      const YAML::Node pp = root["plugin_path"];
+      auto add = [&](const YAML::Node& n) {
+        fs::path p = n.as<std::string>();
+        if (p.is_relative()) p = file.parent_path() / p;
+        extra.push_back(p);
+      };
+      if (pp.IsSequence()) for (const auto& n : pp) add(n);
+      else if (pp.IsScalar()) add(pp);
+      else fail_at(pp, file.string(), "plugin_path must be a folder or a list of folders");
+    }
+  } catch (const YAML::Exception&) {
+    // Reported with its location by the full validation.
+  } catch (const ConfigError&) {
+  }
+  return PluginRegistry::default_search_path(extra);
+}
+
+RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
+  const std::string fname = file.string();
+  YAML::Node root = load_file(fname);
+  if (!root.IsMap()) fail_at(root, fname, "a run file must be a YAML map with keys: particles, protocol, ...");
+  RunSpec spec;
+  spec.file = file;
+  Params top = validate(root, top_level_spec(), fname, "the run file");
+  spec.name = top.given("name") ? top.string("name") : file.stem().string();
+  spec.seed = static_cast<std::uint64_t>(top.integer("seed"));
+  const long long threads = top.integer("threads");
+  if (threads < 0) top.fail("threads", "threads must be 0 (all cores) or positive");
+  spec.threads = threads == 0 ? omp_get_num_procs() : static_cast<int>(threads);
+
+  Params mat = sub(top, "material", material_spec(), fname, "material");
+  Material& m = spec.kernel.material;
+  m.density = mat.quantity("density");
+  m.shear_modulus = mat.quantity("shear_modulus");
+  m.poisson = mat.quantity("poisson_ratio");
+  m.friction = mat.quantity("friction");
+  m.restitution = mat.quantity("restitution");
+  m.rolling_friction = mat.quantity("rolling_friction");
+  m.local_damping = mat.quantity("local_damping");
+  const auto g = top.quantities("gravity");
+  spec.kernel.gravity = Vec3(g[0], g[1], g[2]);
+  Params ts = sub(top, "time_step", time_step_spec(), fname, "time_step");
+  spec.kernel.dt_safety = ts.quantity("safety");
+  spec.kernel.dt_fixed = ts.quantity("fixed");
+  Params nb = sub(top, "neighbor", neighbor_spec(), fname, "neighbor");
+  spec.kernel.skin = nb.quantity("skin");
+  spec.kernel.sort_every = static_cast<int>(nb.integer("sort_every"));
+  spec.kernel.threads = spec.threads;
+  Params dom = sub(top, "domain", domain_spec(), fname, "domain");
+  YAML::Node resolved;
+  resolved["name"] = spec.name;
+  resolved["seed"] = spec.seed;
+  resolved["threads"] = spec.threads;
+  resolved["material"] = mat.resolved();
+  resolved["gravity"] = std::vector<double>(g.begin(), g.end());
+  resolved["time_step"] = ts.resolved();
+  resolved["neighbor"] = nb.resolved();
+  if (top.given("domain")) {
+    spec.domain_given = true;
+    const auto lo = dom.quantities("lo"), hi = dom.quantities("hi");
+    spec.kernel.domain_lo = Vec3(lo[0], lo[1], lo[2]);
+    spec.kernel.domain_hi = Vec3(hi[0], hi[1], hi[2]);
+    if ((spec.kernel.domain_hi.array() <= spec.kernel.domain_lo.array()).any())
+      dom.fail("hi", "the domain's upper corner must be above its lower corner in x, y and z");
+    resolved["domain"] = dom.resolved();
+  }
+
+  // Particles: exactly one source.
+  spec.particles = sub(top, "particles", particles_spec(), fname, "particles");
+  const bool from = spec.particles.given("from"), gen = spec.particles.given("generate");
+  if (from == gen)
+    throw ConfigError(top.where("particles"),
+                      "particles needs exactly one of `from: <packing file>` or `generate: {...}`");
+  YAML::Node rp = spec.particles.resolved();
+  if (from) {
+    fs::path pf = spec.particles.string("from");
+    fs::path found = pf;
+    if (pf.is_relative() && !fs::exists(pf) && fs::exists(file.parent_path() / pf)) found = file.parent_path() / pf;
+    if (!fs::exists(found))
+      spec.particles.fail("from", "packing file '" + pf.string() + "' not found (looked in the current folder and "
+                                  "next to the run file)");
+    rp["from"] = fs::absolute(found).lexically_normal().string();
+  } else {
+    const YAML::Node gn = spec.particles.node("generate");
+    Params gp = validate(gn, generate_spec(), fname, "particles.generate");
+    Params gr = validate(gp.node("grading"), grading_spec(), fname, "particles.generate.grading");
+    Grading grading{gr.quantities("sizes"), gr.quantities("passing")};
+    try {
+      grading.check();
+    } catch (const std::invalid_argument& e) {
+      gr.fail("passing", e.what());
+    }
+    Params rg = validate(gp.node("region"), region_spec(), fname, "particles.generate.region");
+    if (rg.string("shape") == "cylinder" && (rg.quantity("radius") <= 0 || rg.quantity("z_max") <= rg.quantity("z_min")))
+      throw ConfigError(rg.map_location(), "a cylinder region needs radius > 0 and z_max > z_min");
+    YAML::Node rg_res = gp.resolved();
+    rg_res["grading"] = gr.resolved();
+    rg_res["region"] = rg.resolved();
+    rp["generate"] = rg_res;
+  }
+  resolved["particles"] = rp;
+
+  // Boundaries: a list of {name, type, plugin params}.
+  YAML::Node res_b(YAML::NodeType::Sequence);
+  if (top.given("boundaries")) {
+    const YAML::Node bl = top.node("boundaries");
+    if (!bl.IsSequence()) fail_at(bl, fname, "boundaries must be a list of maps, each with `name` and `type`");
+    for (std::size_t k = 0; k < bl.size(); ++k) {
+      const YAML::Node b = bl[k];
+      const std::string ctx = fmt::format("boundaries[{}]", k);
+      if (!b.IsMap()) fail_at(b, fname, ctx + " must be a map with `name`, `type` and the plugin's parameters");
+      if (!b["type"]) fail_at(b, fname, "missing required key 'type' in " + ctx + " (the boundary plugin's name)");
+      if (!b["name"]) fail_at(b, fname, "missing required key 'name' in " + ctx + " (used by stages and outputs)");
+      const std::string type = b["type"].as<std::string>();
+      const std::string name = b["name"].as<std::string>();
+      const LoadedPlugin* lp = nullptr;
+      try {
+        lp = &registry.find(PluginKind::Boundary, type);
+      } catch (const PluginError& e) {
+        fail_at(b["type"], fname, e.what());
+      }
+      if (std::find(spec.boundary_names.begin(), spec.boundary_names.end(), name) != spec.boundary_names.end())
+        fail_at(b["name"], fname, "duplicate boundary name '" + name + "'");
+      Params bp = validate(b, lp->info.params, fname, fmt::format("{} ({})", ctx, type), {"name", "type"});
+      spec.boundary_names.push_back(name);
+      spec.boundary_types.push_back(type);
+      spec.boundary_params.push_back(bp);
+      YAML::Node rb = bp.resolved();
+      rb["name"] = name;
+      rb["type"] = type;
+      res_b.push_back(rb);
+    }
+  }
+  resolved["boundaries"] = res_b;
+
+  // Protocol stages.
+  const YAML::Node pl = top.node("protocol");
+  if (!pl.IsSequence() || pl.size() == 0) fail_at(pl, fname, "protocol must be a non-empty list of stages");
+  YAML::Node res_p(YAML::NodeType::Sequence);
+  for (std::size_t k = 0; k < pl.size(); ++k) {
+    const std::string ctx = fmt::format("protocol[{}]", k);
+    StageSpec st;
+    st.params = validate(pl[k], stage_spec(), fname, ctx);
+    st.name = st.params.string("name");
+    YAML::Node rs = st.params.resolved();
+    Params stop = validate(st.params.node("stop"), stop_spec(), fname, ctx + ".stop");
+    st.max_time = stop.quantity("time");
+    st.max_steps = static_cast<std::uint64_t>(stop.integer("steps"));
+    if (st.max_time == 0 && st.max_steps == 0)
+      throw ConfigError(stop.map_location(), ctx + ".stop needs a `time` or `steps` limit (settled alone could run "
+                                                   "forever)");
+    YAML::Node rstop = stop.resolved();
+    if (stop.given("settled")) {
+      Params se = validate(stop.node("settled"), settled_spec(), fname, ctx + ".stop.settled");
+      st.settle_ke = se.quantity("kinetic_energy");
+      st.settle_unbalanced = se.quantity("unbalanced_force");
+      st.settle_after = se.quantity("after");
+      if (st.settle_ke == 0 && st.settle_unbalanced == 0)
+        throw ConfigError(se.map_location(), "settled needs kinetic_energy and/or unbalanced_force");
+      rstop["settled"] = se.resolved();
+    }
+    rs["stop"] = rstop;
+    Params so = st.params.given("output") ? validate(st.params.node("output"), stage_output_spec(), fname, ctx + ".output")
+                                          : validate(YAML::Node(YAML::NodeType::Map), stage_output_spec(), fname, ctx + ".output");
+    st.output_every = so.quantity("every");
+    st.vtk_every = so.quantity("vtk_every");
+    rs["output"] = so.resolved();
+    if (st.params.given("boundaries")) {
+      const YAML::Node bc = st.params.node("boundaries");
+      if (!bc.IsMap()) fail_at(bc, fname, ctx + ".boundaries must map boundary names to their settings");
+      YAML::Node rbc;
+      for (auto it = bc.begin(); it != bc.end(); ++it) {
+        const std::string bname = it->first.as<std::string>();
+        auto pos = std::find(spec.boundary_names.begin(), spec.boundary_names.end(), bname);
+        if (pos == spec.boundary_names.end()) {
+          std::string names;
+          for (const auto& n : spec.boundary_names) names += (names.empty() ? "" : ", ") + n;
+          fail_at(it->first, fname, fmt::format("{}.boundaries: no boundary named '{}'; the boundaries are: {}", ctx,
+                                                bname, names.empty() ? "(none)" : names));
+        }
+        const std::size_t bi = pos - spec.boundary_names.begin();
+        const LoadedPlugin& lp = registry.find(PluginKind::Boundary, spec.boundary_types[bi]);
+        Params cp = validate(it->second, lp.info.controls, fname,
+                             fmt::format("{}.boundaries.{} ({})", ctx, bname, spec.boundary_types[bi]));
+        st.controls.emplace_back(bi, cp);
+        rbc[bname] = cp.resolved();
+      }
+      rs["boundaries"] = rbc;
+    }
+    spec.stages.push_back(std::move(st));
+    res_p.push_back(rs);
+  }
+  resolved["protocol"] = res_p;
+  spec.output = sub(top, "output", output_spec(), fname, "output");
+  resolved["output"] = spec.output.resolved();
+  spec.resolved = resolved;
+  return spec;
+}
+
+std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry& registry) {
+  auto sim = std::make_unique<Simulation>(spec.kernel);
+  Particles& p = sim->particles;
+  if (spec.particles.given("from")) {
+    const std::string path = spec.resolved["particles"]["from"].as<std::string>();
+    try {
+      if (fs::path(path).extension() == ".xyzr") p = io::read_xyzr(path, spec.kernel.material.density);
+      else p = io::read_packing(path);
+    } catch (const std::exception& e) {
+      spec.particles.fail("from", e.what());
+    }
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      p.density[i] = spec.kernel.material.density;
+      p.update_mass(static_cast<Index>(i));
+    }
+  } else {
+    const YAML::Node g = spec.resolved["particles"]["generate"];
+    GenerateSpec gs;
+    gs.count = g["count"].as<std::size_t>();
+    gs.grading.sizes = g["grading"]["sizes"].as<std::vector<double>>();
+    gs.grading.passing = g["grading"]["passing"].as<std::vector<double>>();
+    const YAML::Node r = g["region"];
+    gs.region.shape = r["shape"].as<std::string>() == "box" ? Region::Shape::Box : Region::Shape::Cylinder;
+    const auto c = r["center"].as<std::vector<double>>();
+    gs.region.center = Vec3(c[0], c[1], c[2]);
+    gs.region.radius = r["radius"].as<double>();
+    gs.region.z_min = r["z_min"].as<double>();
+    gs.region.z_max = r["z_max"].as<double>();
+    const auto lo = r["lo"].as<std::vector<double>>(), hi = r["hi"].as<std::vector<double>>();
+    gs.region.lo = Vec3(lo[0], lo[1], lo[2]);
+    gs.region.hi = Vec3(hi[0], hi[1], hi[2]);
+    gs.density = spec.kernel.material.density;
+    gs.seed = spec.seed;
+    gs.attempts = g["attempts"].as<int>();
+    try {
+      generate_particles(gs, p);
+    } catch (const std::exception& e) {
+      throw ConfigError(spec.particles.where("generate"), e.what());
+    }
+  }
+  if (p.empty()) throw ConfigError(spec.particles.map_location(), "the run has no particles");
+  if (!spec.domain_given) {
+    // Around the initial particles, generously: escaping this is never physical.
+    Vec3 lo = p.pos[0], hi = p.pos[0];
+    for (const auto& x : p.pos) { lo = lo.cwiseMin(x); hi = hi.cwiseMax(x); }
+    const double pad = std::max((hi - lo).maxCoeff(), 20 * p.max_radius());
+    sim->set_domain(lo - Vec3::Constant(pad), hi + Vec3::Constant(pad));
+  }
+  for (std::size_t k = 0; k < spec.boundary_names.size(); ++k)
+    sim->add_boundary(spec.boundary_names[k], registry.make_boundary(spec.boundary_types[k], spec.boundary_params[k]));
+  return sim;
+}
+
+}  // namespace frmdem

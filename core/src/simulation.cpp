@@ -1,0 +1,450 @@
+#include <frmdem/simulation.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fmt/format.h>
+#include <stdexcept>
+
+namespace frmdem {
+
+Simulation::Simulation(const KernelSettings& s) : settings_(s) { set_material(s.material); }
+
+void Simulation::set_threads(int n) { settings_.threads = std::max(1, n); }
+
+void Simulation::set_material(const Material& m) {
+  settings_.material = m;
+  law_ = ContactConstants::from(m, m.friction);
+  for (auto& b : boundaries_) b.law = ContactConstants::from(m, b.impl->friction());
+  dt_radius_ = -1;  // re-derive the step
+}
+
+void Simulation::set_fixed_dt(double dt) {
+  settings_.dt_fixed = dt;
+  dt_radius_ = -1;
+}
+
+void Simulation::add_boundary(const std::string& name, std::shared_ptr<Boundary> b) {
+  if (find_boundary(name)) throw std::invalid_argument("duplicate boundary name '" + name + "'");
+  BoundarySlot slot;
+  slot.name = name;
+  slot.law = ContactConstants::from(settings_.material, b->friction());
+  slot.impl = std::move(b);
+  boundaries_.push_back(std::move(slot));
+  resize_wall_history();
+}
+
+std::optional<std::size_t> Simulation::find_boundary(const std::string& name) const {
+  for (std::size_t k = 0; k < boundaries_.size(); ++k)
+    if (boundaries_[k].name == name) return k;
+  return std::nullopt;
+}
+
+void Simulation::resize_wall_history() {
+  for (auto& b : boundaries_) {
+    b.shear.resize(particles.size(), Vec3::Zero());
+    b.stamp.resize(particles.size(), 0);
+    b.facet.resize(particles.size(), 0);
+  }
+}
+
+Index Simulation::add_particle(const ParticleInit& p) {
+  const Index i = particles.add(p);
+  for (auto& b : boundaries_) {
+    b.shear.push_back(Vec3::Zero());
+    b.stamp.push_back(0);
+    b.facet.push_back(0);
+  }
+  dirty_ = true;
+  return i;
+}
+
+void Simulation::remove_particle(Index i) {
+  particles.remove(i);
+  for (auto& b : boundaries_) {
+    b.shear[i] = b.shear.back(); b.shear.pop_back();
+    b.stamp[i] = b.stamp.back(); b.stamp.pop_back();
+    b.facet[i] = b.facet.back(); b.facet.pop_back();
+  }
+  dirty_ = true;
+}
+
+void Simulation::particles_changed() {
+  resize_wall_history();
+  dirty_ = true;
+}
+
+void Simulation::update_dt() {
+  const double rmin = particles.empty() ? 0.0 : particles.min_radius();
+  if (rmin == dt_radius_ && dt_ > 0) return;
+  dt_radius_ = rmin;
+  if (settings_.dt_fixed > 0) {
+    dt_ = settings_.dt_fixed;
+  } else {
+    if (!(rmin > 0)) throw std::runtime_error("cannot set a time step: no particles");
+    const Material& m = settings_.material;
+    dt_ = settings_.dt_safety * rayleigh_dt(rmin, m.density, m.shear_modulus, m.poisson);
+  }
+  for (const auto& b : boundaries_) dt_ = std::min(dt_, b.impl->stable_dt());
+}
+
+void Simulation::permute_for_locality() {
+  const std::vector<Index>& order = neighbors.locality_order();
+  if (order.size() != particles.size()) return;
+  particles.permute(order);
+  for (auto& b : boundaries_) {
+    std::vector<Vec3> s(order.size());
+    std::vector<std::uint64_t> st(order.size());
+    std::vector<std::uint32_t> f(order.size());
+    for (std::size_t k = 0; k < order.size(); ++k) {
+      s[k] = b.shear[order[k]];
+      st[k] = b.stamp[order[k]];
+      f[k] = b.facet[order[k]];
+    }
+    b.shear.swap(s); b.stamp.swap(st); b.facet.swap(f);
+  }
+}
+
+void Simulation::ensure_neighbors() {
+  if (settings_.skin <= 0 && !particles.empty()) settings_.skin = 0.2 * particles.min_radius();
+  if (neighbors.skin() != settings_.skin) neighbors.set_skin(settings_.skin);
+  if (!dirty_ && !neighbors.needs_rebuild(particles)) return;
+  neighbors.build(particles);
+  if (settings_.sort_every > 0 && ++rebuilds_since_sort_ >= static_cast<std::uint64_t>(settings_.sort_every)) {
+    rebuilds_since_sort_ = 0;
+    permute_for_locality();
+    neighbors.build(particles);  // indices changed; history follows the ids
+  }
+  dirty_ = false;
+}
+
+void Simulation::init() {
+  resize_wall_history();
+  BoundaryContext ctx;
+  ctx.state_of = [this](const std::string& n) {
+    auto k = find_boundary(n);
+    if (!k) throw std::invalid_argument("no boundary named '" + n + "'");
+    return boundaries_[*k].impl->state();
+  };
+  for (auto& b : boundaries_) {
+    ctx.name = b.name;
+    b.impl->init(ctx, particles);
+    b.law = ContactConstants::from(settings_.material, b.impl->friction());
+  }
+  update_dt();
+  dirty_ = true;
+  ensure_neighbors();
+  compute_forces();
+  initialised_ = true;
+}
+
+void Simulation::step() {
+  if (!initialised_) init();
+  if (bus.wanted<StepBegin>()) bus.publish(StepBegin{*this});
+  update_dt();
+  const double dt = dt_, h = 0.5 * dt_;
+  const std::size_t n = particles.size();
+  Vec3* x = particles.pos.data();
+  Vec3* v = particles.vel.data();
+  Vec3* w = particles.omega.data();
+  const Vec3* f = particles.force.data();
+  const Vec3* t = particles.torque.data();
+  const double* im = particles.inv_mass.data();
+  const double* ii = particles.inv_inertia.data();
+  // Fixed particles have inv_mass = 0 and keep their (prescribed) velocity.
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n > 20000)
+  for (std::size_t i = 0; i < n; ++i) {
+    v[i] += (h * im[i]) * f[i];
+    w[i] += (h * ii[i]) * t[i];
+    x[i] += dt * v[i];
+  }
+  StepInfo info{time_, dt, step_};
+  for (auto& b : boundaries_) b.impl->advance(info);
+  time_ += dt;
+  ++step_;
+  ensure_neighbors();
+  compute_forces();
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n > 20000)
+  for (std::size_t i = 0; i < n; ++i) {
+    v[i] += (h * im[i]) * f[i];
+    w[i] += (h * ii[i]) * t[i];
+  }
+}
+
+void Simulation::compute_forces() {
+  const std::size_t n = particles.size();
+  const Vec3 g = settings_.gravity;
+  Vec3* f = particles.force.data();
+  Vec3* t = particles.torque.data();
+  const double* m = particles.mass.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    f[i] = m[i] * g;
+    t[i].setZero();
+  }
+  const bool rolling = settings_.material.rolling_friction > 0;
+  const bool parallel = settings_.threads > 1;
+  if (rolling) {
+    parallel ? pair_forces<true, true>() : pair_forces<true, false>();
+  } else {
+    parallel ? pair_forces<false, true>() : pair_forces<false, false>();
+  }
+  wall_forces();
+  if (settings_.material.local_damping > 0) local_damping();
+  if (bus.wanted<ForcesComputed>()) bus.publish(ForcesComputed{*this});
+}
+
+// Each pair is evaluated once. With one thread its force goes straight onto
+// both particles in pair order; with several, results go to per-pair buffers
+// and each particle sums its pairs in ascending pair order, which is the same
+// order, so the answer is bit-identical whatever the thread count.
+template <bool kRolling, bool kParallel>
+void Simulation::pair_forces() {
+  const std::size_t np = neighbors.size();
+  pair_fn_.resize(np);
+  pair_ft_.resize(np);
+  if constexpr (kParallel) {
+    pair_f_.resize(np);
+    pair_ti_.resize(np);
+    pair_tj_.resize(np);
+  }
+  const Index* pi = neighbors.pi.data();
+  const Index* pj = neighbors.pj.data();
+  Vec3* shear = neighbors.shear.data();
+  std::uint8_t* touching = neighbors.touching.data();
+  const Vec3* x = particles.pos.data();
+  const Vec3* v = particles.vel.data();
+  const Vec3* w = particles.omega.data();
+  const double* r = particles.radius.data();
+  const double* im = particles.inv_mass.data();
+  Vec3* f = particles.force.data();
+  Vec3* t = particles.torque.data();
+  double* fnv = pair_fn_.data();
+  double* ftv = pair_ft_.data();
+  Vec3* pf = pair_f_.data();
+  Vec3* pti = pair_ti_.data();
+  Vec3* ptj = pair_tj_.data();
+  const ContactConstants c = law_;
+  const double dt = dt_;
+
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel)
+  for (std::size_t k = 0; k < np; ++k) {
+    const Index i = pi[k], j = pj[k];
+    const Vec3 d = x[j] - x[i];
+    const double rs = r[i] + r[j];
+    const double d2 = d.squaredNorm();
+    const double minv = im[i] + im[j];
+    if (d2 >= rs * rs || minv == 0) {
+      touching[k] = 0;
+      shear[k].setZero();
+      fnv[k] = 0;
+      ftv[k] = 0;
+      if constexpr (kParallel) { pf[k].setZero(); pti[k].setZero(); ptj[k].setZero(); }
+      continue;
+    }
+    const double dist = std::sqrt(d2);
+    const double delta = rs - dist;
+    const Vec3 nrm = d / dist;
+    const double ai = r[i] - 0.5 * delta, aj = r[j] - 0.5 * delta;
+    const Vec3 vrel = v[i] - v[j] + (ai * w[i] + aj * w[j]).cross(nrm);
+    const double rstar = r[i] * r[j] / rs;
+    const ContactResult res = hertz_mindlin<kRolling>(c, nrm, delta, rstar, 1.0 / minv, ai, aj, vrel,
+                                                       w[i] - w[j], shear[k], dt);
+    touching[k] = 1;
+    fnv[k] = res.fn;
+    ftv[k] = (res.force + res.fn * nrm).norm();
+    if constexpr (kParallel) {
+      pf[k] = res.force;
+      pti[k] = res.torque_i;
+      ptj[k] = res.torque_j;
+    } else {
+      f[i] += res.force;
+      f[j] -= res.force;
+      t[i] += res.torque_i;
+      t[j] += res.torque_j;
+    }
+  }
+  if constexpr (kParallel) {
+    const std::size_t n = particles.size();
+    const std::uint32_t* off = neighbors.inc_offset.data();
+    const std::uint32_t* inc = neighbors.inc.data();
+#pragma omp parallel for schedule(static) num_threads(settings_.threads)
+    for (std::size_t i = 0; i < n; ++i) {
+      Vec3 fi = f[i], ti = t[i];
+      for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
+        const std::uint32_t k = inc[q] >> 1;
+        if (!touching[k]) continue;
+        if (inc[q] & 1u) {
+          fi -= pf[k];
+          ti += ptj[k];
+        } else {
+          fi += pf[k];
+          ti += pti[k];
+        }
+      }
+      f[i] = fi;
+      t[i] = ti;
+    }
+  }
+}
+
+void Simulation::wall_forces() {
+  const Vec3* x = particles.pos.data();
+  const Vec3* v = particles.vel.data();
+  const Vec3* w = particles.omega.data();
+  const double* r = particles.radius.data();
+  const double* m = particles.mass.data();
+  const double* im = particles.inv_mass.data();
+  Vec3* f = particles.force.data();
+  Vec3* t = particles.torque.data();
+  const double dt = dt_;
+  const bool rolling = settings_.material.rolling_friction > 0;
+  const Vec3 zero = Vec3::Zero();
+  (void)x;
+  for (auto& b : boundaries_) {
+    WallContacts& wc = b.contacts;
+    wc.clear();
+    b.impl->detect(particles, wc);
+    wc.force.resize(wc.size());
+    for (std::size_t k = 0; k < wc.size(); ++k) {
+      const Index i = wc.particle[k];
+      if (im[i] == 0) { wc.force[k].setZero(); continue; }
+      const double delta = wc.overlap[k];
+      const Vec3 nrm = -wc.normal[k];  // from the particle centre towards the wall
+      const double ai = r[i] - 0.5 * delta;
+      // History continues only if this particle touched the same facet last step.
+      if (b.stamp[i] != step_ || b.facet[i] != wc.facet[k]) b.shear[i].setZero();
+      b.stamp[i] = step_ + 1;
+      b.facet[i] = wc.facet[k];
+      const Vec3 vrel = v[i] + (ai * w[i]).cross(nrm) - wc.wall_velocity[k];
+      const ContactResult res =
+          rolling ? hertz_mindlin<true>(b.law, nrm, delta, r[i], m[i], ai, 0.0, vrel, w[i], b.shear[i], dt)
+                  : hertz_mindlin<false>(b.law, nrm, delta, r[i], m[i], ai, 0.0, vrel, zero, b.shear[i], dt);
+      wc.force[k] = res.force;
+      f[i] += res.force;
+      t[i] += res.torque_i;
+    }
+    b.impl->reactions(wc, particles);
+  }
+}
+
+void Simulation::local_damping() {
+  const double a = settings_.material.local_damping;
+  const std::size_t n = particles.size();
+  Vec3* f = particles.force.data();
+  Vec3* t = particles.torque.data();
+  const Vec3* v = particles.vel.data();
+  const Vec3* w = particles.omega.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      // Cundall: oppose the velocity with a fraction of the out-of-balance force.
+      f[i][c] -= a * std::abs(f[i][c]) * (v[i][c] > 0 ? 1.0 : (v[i][c] < 0 ? -1.0 : 0.0));
+      t[i][c] -= a * std::abs(t[i][c]) * (w[i][c] > 0 ? 1.0 : (w[i][c] < 0 ? -1.0 : 0.0));
+    }
+  }
+}
+
+double Simulation::kinetic_energy() const {
+  double e = 0;
+  for (std::size_t i = 0; i < particles.size(); ++i) {
+    const double m = particles.mass[i];
+    const double r = particles.radius[i];
+    e += 0.5 * m * particles.vel[i].squaredNorm() + 0.5 * 0.4 * m * r * r * particles.omega[i].squaredNorm();
+  }
+  return e;
+}
+
+double Simulation::elastic_energy() const {
+  double e = 0;
+  const auto& p = particles;
+  for (std::size_t k = 0; k < neighbors.size(); ++k) {
+    const Index i = neighbors.pi[k], j = neighbors.pj[k];
+    const double rs = p.radius[i] + p.radius[j];
+    const double delta = rs - (p.pos[j] - p.pos[i]).norm();
+    if (delta > 0) e += hertz_energy(law_.e_star, p.radius[i] * p.radius[j] / rs, delta);
+  }
+  for (const auto& b : boundaries_)
+    for (std::size_t k = 0; k < b.contacts.size(); ++k)
+      e += hertz_energy(b.law.e_star, p.radius[b.contacts.particle[k]], b.contacts.overlap[k]);
+  return e;
+}
+
+double Simulation::gravity_energy() const {
+  double e = 0;
+  for (std::size_t i = 0; i < particles.size(); ++i)
+    e -= particles.mass[i] * settings_.gravity.dot(particles.pos[i]);
+  return e;
+}
+
+std::size_t Simulation::pair_contacts() const {
+  std::size_t c = 0;
+  for (auto tch : neighbors.touching) c += tch;
+  return c;
+}
+
+std::size_t Simulation::wall_contact_count() const {
+  std::size_t c = 0;
+  for (const auto& b : boundaries_) c += b.contacts.size();
+  return c;
+}
+
+double Simulation::unbalanced_force_ratio() const {
+  double fsum = 0, csum = 0;
+  std::size_t nfree = 0, ncont = 0;
+  const Vec3 g = settings_.gravity;
+  (void)g;
+  for (std::size_t i = 0; i < particles.size(); ++i) {
+    if (particles.inv_mass[i] == 0) continue;
+    fsum += particles.force[i].norm();
+    ++nfree;
+  }
+  for (std::size_t k = 0; k < pair_fn_.size(); ++k) {
+    if (!neighbors.touching[k]) continue;
+    csum += std::hypot(pair_fn_[k], pair_ft_[k]);
+    ++ncont;
+  }
+  for (const auto& b : boundaries_)
+    for (const auto& fw : b.contacts.force) { csum += fw.norm(); ++ncont; }
+  if (nfree == 0) return 0;
+  if (ncont == 0 || csum == 0) return 1;  // nothing carries load: fully out of balance
+  return (fsum / nfree) / (csum / ncont);
+}
+
+double Simulation::max_overlap_ratio() const {
+  double worst = 0;
+  const auto& p = particles;
+  for (std::size_t k = 0; k < neighbors.size(); ++k) {
+    if (!neighbors.touching[k]) continue;
+    const Index i = neighbors.pi[k], j = neighbors.pj[k];
+    const double delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
+    worst = std::max(worst, delta / std::min(p.radius[i], p.radius[j]));
+  }
+  for (const auto& b : boundaries_)
+    for (std::size_t k = 0; k < b.contacts.size(); ++k)
+      worst = std::max(worst, b.contacts.overlap[k] / p.radius[b.contacts.particle[k]]);
+  return worst;
+}
+
+std::optional<Blowup> Simulation::check_health() const {
+  const auto& p = particles;
+  const Vec3 lo = settings_.domain_lo, hi = settings_.domain_hi;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const Vec3& x = p.pos[i];
+    const Vec3& v = p.vel[i];
+    if (!x.allFinite() || !v.allFinite() || !p.omega[i].allFinite())
+      return Blowup{fmt::format("particle {} has a non-finite state: position ({}, {}, {}), velocity ({}, {}, {})",
+                                p.id[i], x.x(), x.y(), x.z(), v.x(), v.y(), v.z())};
+    if ((x.array() < lo.array()).any() || (x.array() > hi.array()).any())
+      return Blowup{fmt::format("particle {} left the domain: position ({:.6g}, {:.6g}, {:.6g}) m, velocity "
+                                "({:.4g}, {:.4g}, {:.4g}) m/s; domain [{:.4g}, {:.4g}] x [{:.4g}, {:.4g}] x "
+                                "[{:.4g}, {:.4g}] m",
+                                p.id[i], x.x(), x.y(), x.z(), v.x(), v.y(), v.z(), lo.x(), hi.x(), lo.y(), hi.y(),
+                                lo.z(), hi.z())};
+  }
+  const double ov = max_overlap_ratio();
+  if (ov > 0.5)
+    return Blowup{fmt::format("a contact overlaps by {:.0f} % of the smaller radius: the time step ({:.3g} s) is "
+                              "too large for the loading, or a boundary moves too fast",
+                              100 * ov, dt_)};
+  return std::nullopt;
+}
+
+}  // namespace frmdem

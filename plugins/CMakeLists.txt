@@ -1,0 +1,18 @@
+include(${PROJECT_SOURCE_DIR}/cmake/FrmdemPlugin.cmake)
+# One folder per plugin, named as in YAML: plugins/<folder>/<name>/*.cpp builds
+# frmdem-<kind>-<name>.so; adding a plugin touches no file outside its folder.
+foreach(pair "criteria:criterion" "layouts:layout" "boundaries:boundary")
+  string(REPLACE ":" ";" pair ${pair})
+  list(GET pair 0 folder)
+  list(GET pair 1 kind)
+  file(GLOB dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*)
+  foreach(dir ${dirs})
+    if(IS_DIRECTORY ${dir})
+      get_filename_component(name ${dir} NAME)
+      file(GLOB srcs CONFIGURE_DEPENDS ${dir}/*.cpp)
+      if(srcs)
+        frmdem_add_plugin(${kind} ${name} SOURCES ${srcs})
+      endif()
+    endif()
+  endforeach()
+endforeach()

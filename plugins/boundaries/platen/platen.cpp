@@ -1,0 +1,178 @@
+// A rigid plane (optionally a disc): fixed, moving at a prescribed velocity,
+// or servo-controlled to a target normal stress.
+#include <frmdem/plugin/plugin.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace frmdem {
+namespace {
+
+using namespace config;
+
+class Platen final : public Boundary {
+ public:
+  explicit Platen(const Params& p) {
+    const auto pt = p.quantities("point");
+    const auto nv = p.quantities("normal");
+    point_ = Vec3(pt[0], pt[1], pt[2]);
+    normal_ = Vec3(nv[0], nv[1], nv[2]);
+    if (normal_.norm() == 0) p.fail("normal", "the normal of a platen must not be zero");
+    normal_.normalize();
+    friction_ = p.quantity("friction");
+    disc_radius_ = p.quantity("radius");
+    area_ = p.quantity("area");
+    area_from_ = p.string("area_from");
+    if (area_ == 0 && disc_radius_ > 0) area_ = std::numbers::pi * disc_radius_ * disc_radius_;
+  }
+
+  void init(const BoundaryContext& ctx, const Particles&) override {
+    ctx_ = ctx;
+    start_ = point_;
+  }
+
+  void control(const Params& c) override {
+    mode_ = c.string("mode");
+    speed_ = c.quantity("velocity");
+    target_ = c.quantity("stress");
+    gain_ = c.quantity("gain");
+    max_speed_ = c.quantity("max_velocity");
+    if (mode_ == "servo" && target_ <= 0) c.fail("stress", "a servo-controlled platen needs a positive target stress");
+  }
+
+  void advance(const StepInfo& s) override {
+    if (mode_ == "fixed") {
+      velocity_n_ = 0;
+    } else if (mode_ == "velocity") {
+      velocity_n_ = speed_;
+    } else {  // servo: move into the specimen while the stress is below the target
+      velocity_n_ = std::clamp(gain_ * (target_ - stress()), -max_speed_, max_speed_);
+    }
+    point_ += s.dt * velocity_n_ * normal_;
+  }
+
+  void detect(const Particles& p, WallContacts& out) override {
+    const Vec3 vw = velocity_n_ * normal_;
+    const std::size_t n = p.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3 rel = p.pos[i] - point_;
+      const double s = rel.dot(normal_);
+      const double delta = p.radius[i] - s;
+      if (delta <= 0 || s < -p.radius[i]) continue;
+      if (disc_radius_ > 0 && (rel - s * normal_).squaredNorm() > disc_radius_ * disc_radius_) continue;
+      out.push(static_cast<Index>(i), delta, normal_, vw);
+    }
+  }
+
+  void reactions(const WallContacts& c, const Particles&) override {
+    Vec3 f = Vec3::Zero();
+    for (const auto& fk : c.force) f -= fk;
+    force_ = f;
+    contacts_ = c.size();
+  }
+
+  double loaded_area() const {
+    if (!area_from_.empty() && ctx_.state_of) {
+      const double r = ctx_.state_of(area_from_).get("radius", 0.0);
+      return std::numbers::pi * r * r;
+    }
+    return area_;
+  }
+  double stress() const {
+    const double a = loaded_area();
+    return a > 0 ? -force_.dot(normal_) / a : 0.0;
+  }
+
+  BoundaryState state() const override {
+    BoundaryState s;
+    s.mode = mode_;
+    s.position = point_;
+    s.velocity = velocity_n_ * normal_;
+    s.force = force_;
+    s.area = loaded_area();
+    s.stress = stress();
+    s.target_stress = mode_ == "servo" ? target_ : 0.0;
+    s.contacts = contacts_;
+    s.geometry = {{"offset", (point_ - start_).dot(normal_)}, {"x", point_.x()}, {"y", point_.y()}, {"z", point_.z()}};
+    return s;
+  }
+
+  double friction() const override { return friction_; }
+
+  void mesh(SurfaceMesh& out) const override {
+    // A square (or the disc's bounding square) in the plane, for display.
+    const double half = disc_radius_ > 0 ? disc_radius_ : std::max(0.01, std::sqrt(std::max(loaded_area(), 1e-4)));
+    Vec3 u = normal_.unitOrthogonal(), v = normal_.cross(u);
+    const Index base = static_cast<Index>(out.points.size());
+    for (auto [a, b] : {std::pair{-1, -1}, {1, -1}, {1, 1}, {-1, 1}})
+      out.points.push_back(point_ + half * (a * u + b * v));
+    out.triangles.push_back({base, base + 1, base + 2});
+    out.triangles.push_back({base, base + 2, base + 3});
+  }
+
+  YAML::Node save() const override {
+    YAML::Node n;
+    n["point"] = std::vector<double>{point_.x(), point_.y(), point_.z()};
+    n["start"] = std::vector<double>{start_.x(), start_.y(), start_.z()};
+    n["velocity"] = velocity_n_;
+    return n;
+  }
+  void load(const YAML::Node& n) override {
+    auto p = n["point"].as<std::vector<double>>();
+    auto s = n["start"].as<std::vector<double>>();
+    point_ = Vec3(p[0], p[1], p[2]);
+    start_ = Vec3(s[0], s[1], s[2]);
+    velocity_n_ = n["velocity"].as<double>();
+  }
+
+ private:
+  BoundaryContext ctx_;
+  Vec3 point_, start_, normal_;
+  double friction_ = 0.2, disc_radius_ = 0, area_ = 0;
+  std::string area_from_;
+  std::string mode_ = "fixed";
+  double speed_ = 0, target_ = 0, gain_ = 0, max_speed_ = 0;
+  double velocity_n_ = 0;
+  Vec3 force_ = Vec3::Zero();
+  std::size_t contacts_ = 0;
+};
+
+PluginInfo info() {
+  PluginInfo i;
+  i.name = "platen";
+  i.kind = PluginKind::Boundary;
+  i.version = "1.0";
+  i.summary = "rigid plane or disc: fixed, prescribed velocity, or servo-controlled to a target normal stress";
+  i.params = {
+      vector3("point", "m", "[0, 0, 0]", "a point of the plane"),
+      vector3("normal", "", "[0, 0, 1]", "normal pointing towards the particles"),
+      quantity("friction", "", "0.2", "particle-wall Coulomb friction coefficient"),
+      quantity("radius", "m", "0", "radius of the disc about `point` (0: unbounded plane)"),
+      quantity("area", "m^2", "0", "area the stress is taken over (0: pi radius^2, or from area_from)"),
+      string("area_from", "", "name of a cylinder boundary whose radius gives the loaded area"),
+  };
+  i.params[2].min = 0;
+  i.params[3].min = 0;
+  i.params[4].min = 0;
+  i.controls = {
+      choice("mode", {"fixed", "velocity", "servo"}, "fixed", "how the platen moves in this stage"),
+      quantity("velocity", "m/s", "0", "speed along the normal (positive: towards the particles), mode velocity"),
+      quantity("stress", "Pa", "0", "target normal stress, mode servo"),
+      quantity("gain", "m/(s*Pa)", "1e-6", "servo gain: speed per unit stress error"),
+      quantity("max_velocity", "m/s", "0.05", "servo speed limit"),
+  };
+  return i;
+}
+
+Boundary* make(const Params& p) { return new Platen(p); }
+
+const PluginEntry* entry() {
+  static const PluginEntry e{kPluginApiVersion, &info, &make, nullptr, nullptr};
+  return &e;
+}
+
+}  // namespace
+}  // namespace frmdem
+
+FRMDEM_PLUGIN(frmdem::entry)

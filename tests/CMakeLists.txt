@@ -1,0 +1,30 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+include(${PROJECT_SOURCE_DIR}/cmake/FrmdemPlugin.cmake)
+
+# Plugins that exist only for the loader tests, in their own folder so they
+# never show up in `frmdem plugins`.
+set(FRMDEM_TEST_PLUGIN_DIR ${CMAKE_BINARY_DIR}/lib/frmdem/test-plugins)
+file(GLOB test_plugin_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plugins/*.cpp)
+set(test_plugin_targets)
+foreach(src ${test_plugin_srcs})
+  get_filename_component(name ${src} NAME_WE)
+  frmdem_add_plugin(test ${name} SOURCES ${src} OUTPUT_DIR ${FRMDEM_TEST_PLUGIN_DIR})
+  list(APPEND test_plugin_targets frmdem-test-${name})
+endforeach()
+
+file(GLOB test_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp
+                                      ${CMAKE_CURRENT_SOURCE_DIR}/verification/*.cpp)
+add_executable(frmdem_tests ${test_srcs})
+target_link_libraries(frmdem_tests PRIVATE frmdem::frmdem GTest::gtest GTest::gtest_main
+                      nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX
+                      VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOXMLParser)
+target_compile_definitions(frmdem_tests PRIVATE
+  FRMDEM_TEST_PLUGIN_DIR="${FRMDEM_TEST_PLUGIN_DIR}"
+  FRMDEM_PLUGIN_DIR="${FRMDEM_PLUGIN_DIR}"
+  FRMDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  FRMDEM_BINARY_DIR="${CMAKE_BINARY_DIR}")
+if(test_plugin_targets)
+  add_dependencies(frmdem_tests ${test_plugin_targets})
+endif()
+gtest_discover_tests(frmdem_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
