@@ -161,8 +161,14 @@ void Simulation::step() {
   for (auto& b : boundaries_) b.impl->advance(info);
   time_ += dt;
   ++step_;
-  ensure_neighbors();
+  ensure_neighbors();  // may re-sort the particles: take the array pointers again below
   compute_forces();
+  v = particles.vel.data();
+  w = particles.omega.data();
+  f = particles.force.data();
+  t = particles.torque.data();
+  im = particles.inv_mass.data();
+  ii = particles.inv_inertia.data();
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n > 20000)
   for (std::size_t i = 0; i < n; ++i) {
     v[i] += (h * im[i]) * f[i];

@@ -53,7 +53,7 @@ TEST(SlidingSphere, ReachesRollingAtFiveSeventhsOfInitialSpeedAtTheoreticalTime)
 namespace {
 
 std::unique_ptr<Simulation> box_of_spheres(int n, double restitution, double friction, std::uint64_t seed,
-                                           int threads) {
+                                           int threads, double dt_safety = 0.2) {
   KernelSettings k;
   k.material.density = 2790;
   k.material.shear_modulus = 8e7;
@@ -62,7 +62,7 @@ std::unique_ptr<Simulation> box_of_spheres(int n, double restitution, double fri
   k.material.restitution = restitution;
   k.gravity = Vec3::Zero();
   k.threads = threads;
-  k.dt_safety = 0.2;
+  k.dt_safety = dt_safety;
   auto sim = std::make_unique<Simulation>(k);
   // Spheres on a jittered lattice in a 10 mm box, random velocities of ~1 m/s.
   const double L = 0.01;
@@ -94,7 +94,10 @@ std::unique_ptr<Simulation> box_of_spheres(int n, double restitution, double fri
 }  // namespace
 
 TEST(EnergyConservation, UndampedElasticSpheresInABoxDriftBelow1e4Over1e5Steps) {
-  auto sim = box_of_spheres(64, 1.0, 0.0, 7, 1);
+  // Velocity Verlet is symplectic, but the Hertz force has no smooth onset, so
+  // each impact leaves an O((dt / t_contact)^2) error; at 0.2 x Rayleigh that is
+  // ~1e-3 over this run, at 0.05 x Rayleigh (~70 steps per impact) it is ~5e-5.
+  auto sim = box_of_spheres(64, 1.0, 0.0, 7, 1, 0.05);
   const double e0 = sim->kinetic_energy() + sim->elastic_energy();
   double worst = 0;
   std::size_t collisions = 0;

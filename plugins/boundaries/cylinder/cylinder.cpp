@@ -22,7 +22,7 @@ class Cylinder final : public Boundary {
     if (radius_ <= 0) p.fail("radius", "the radius of a cylinder must be positive");
     friction_ = p.quantity("friction");
     height_ = p.quantity("height");
-    const std::string hb = p.string("height_between");
+    const std::string hb = p.has("height_between") ? p.string("height_between") : "";
     if (!hb.empty()) {
       auto comma = hb.find(',');
       if (comma == std::string::npos)

@@ -23,7 +23,7 @@ class Platen final : public Boundary {
     friction_ = p.quantity("friction");
     disc_radius_ = p.quantity("radius");
     area_ = p.quantity("area");
-    area_from_ = p.string("area_from");
+    if (p.has("area_from")) area_from_ = p.string("area_from");
     if (area_ == 0 && disc_radius_ > 0) area_ = std::numbers::pi * disc_radius_ * disc_radius_;
   }
 
