@@ -28,3 +28,5 @@ if(test_plugin_targets)
   add_dependencies(frmdem_tests ${test_plugin_targets})
 endif()
 gtest_discover_tests(frmdem_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# The CLI tests run the app, the physics tests load the real plugins.
+add_dependencies(frmdem_tests frmdem-cli)

@@ -98,7 +98,7 @@ class RunFolder {
     const fs::path d = dir_ / sub;
     fs::create_directories(d);
     io::write_packing(d / "packing.csv", sim.particles,
-                      {{"frmdem", FRMDEM_VERSION}, {"time", fmt::format("{:.17g}", sim.time())},
+                      {{"time", fmt::format("{:.17g}", sim.time())},
                        {"step", std::to_string(sim.step_count())}, {"reason", why}});
     std::string hist = "id_i,id_j,shear_x,shear_y,shear_z\n";
     const auto& nb = sim.neighbors;
@@ -182,12 +182,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   for (std::size_t si = 0; si < spec.stages.size() && exit_code == 0; ++si) {
     const StageSpec& st = spec.stages[si];
     for (const auto& [bi, ctl] : st.controls) sim->boundary(bi).control(ctl);
-    if (st.params.given("gravity")) {
-      const auto g = st.params.quantities("gravity");
-      sim->set_gravity(Vec3(g[0], g[1], g[2]));
-    } else {
-      sim->set_gravity(spec.kernel.gravity);
-    }
+    sim->set_gravity(st.has_gravity ? st.gravity : spec.kernel.gravity);
     sim->bus.publish(StageBegin{*sim, si, st.name});
     const double t0 = sim->time();
     const std::uint64_t s0 = sim->step_count();
@@ -273,7 +268,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   const double wall = std::chrono::duration<double>(Clock::now() - wall0).count();
   if (exit_code == 0) {
     io::write_packing(dir / "packing.csv", sim->particles,
-                      {{"frmdem", FRMDEM_VERSION}, {"run", spec.name}, {"time", fmt::format("{:.17g}", sim->time())}});
+                      {{"run", spec.name}, {"time", fmt::format("{:.17g}", sim->time())}});
   } else {
     out.checkpoint(*sim, "checkpoint", status);
     out.log(fmt::format("checkpoint written to {}", (dir / "checkpoint").string()), true);

@@ -134,7 +134,7 @@ const std::vector<ParamSpec>& stage_spec() {
       node("boundaries", false, "per-boundary settings for this stage: {boundary name: {mode: ..., ...}}"),
       node("stop", true, "when the stage ends: time and/or steps, optionally `settled`"),
       node("output", false, "output intervals of this stage"),
-      vector3("gravity", "m/s^2", std::nullopt, "gravity during this stage (default: the run's)"),
+      node("gravity", false, "gravity during this stage, [x, y, z] in m/s^2 (default: the run's)"),
   };
   return s;
 }
@@ -255,7 +255,6 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
   spec.kernel.skin = nb.quantity("skin");
   spec.kernel.sort_every = static_cast<int>(nb.integer("sort_every"));
   spec.kernel.threads = spec.threads;
-  Params dom = sub(top, "domain", domain_spec(), fname, "domain");
   YAML::Node resolved;
   resolved["name"] = spec.name;
   resolved["seed"] = spec.seed;
@@ -265,6 +264,7 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
   resolved["time_step"] = ts.resolved();
   resolved["neighbor"] = nb.resolved();
   if (top.given("domain")) {
+    Params dom = validate(top.node("domain"), domain_spec(), fname, "domain");
     spec.domain_given = true;
     const auto lo = dom.quantities("lo"), hi = dom.quantities("hi");
     spec.kernel.domain_lo = Vec3(lo[0], lo[1], lo[2]);
@@ -352,6 +352,15 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     st.params = validate(pl[k], stage_spec(), fname, ctx);
     st.name = st.params.string("name");
     YAML::Node rs = st.params.resolved();
+    if (st.params.given("gravity")) {
+      YAML::Node wrap;
+      wrap["gravity"] = st.params.node("gravity");
+      Params gp = validate(wrap, {vector3("gravity", "m/s^2", std::nullopt, "stage gravity")}, fname, ctx);
+      const auto gv = gp.quantities("gravity");
+      st.gravity = Vec3(gv[0], gv[1], gv[2]);
+      st.has_gravity = true;
+      rs["gravity"] = std::vector<double>(gv.begin(), gv.end());
+    }
     Params stop = validate(st.params.node("stop"), stop_spec(), fname, ctx + ".stop");
     st.max_time = stop.quantity("time");
     st.max_steps = static_cast<std::uint64_t>(stop.integer("steps"));

@@ -30,6 +30,8 @@ struct StageSpec {
   double settle_after = 0;         // s: settle checks start after this stage time
   double output_every = 0;         // s of simulated time between timeseries rows
   double vtk_every = 0;            // s between VTK frames; 0: at stage end only
+  bool has_gravity = false;        // the stage sets its own gravity
+  Vec3 gravity = Vec3::Zero();
 };
 
 // Everything a run needs, validated. Building it loads the plugins.

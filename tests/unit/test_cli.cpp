@@ -1,0 +1,188 @@
+// The command line end to end: bad input is refused with file:line:column and
+// writes nothing; a run writes its folder; a later run starts from its packing.
+#include <frmdem/io.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include <gtest/gtest.h>
+#include <vtkPolyData.h>
+#include <vtkSmartPointer.h>
+#include <vtkXMLPolyDataReader.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <sys/wait.h>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int code;
+  std::string out;  // stdout and stderr
+};
+
+Result run_cli(const std::string& args, const fs::path& cwd) {
+  const std::string cmd = "cd '" + cwd.string() + "' && '" FRMDEM_BINARY_DIR "/bin/frmdem' " + args + " 2>&1";
+  Result r{0, ""};
+  FILE* p = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  while (fgets(buf.data(), buf.size(), p)) r.out += buf.data();
+  const int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+fs::path scratch(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("frmdem_cli_" + name + "_" + std::to_string(getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+void write(const fs::path& p, const std::string& text) { std::ofstream(p) << text; }
+
+// A tiny deposition: 40 spheres fall 10 mm into a cylinder.
+const char* kSmallRun = R"(name: small
+seed: 3
+material:
+  density: 2790 kg/m^3
+  shear_modulus: 0.08 GPa
+  poisson_ratio: 0.3
+  friction: 0.57
+particles:
+  generate:
+    count: 40
+    grading: {sizes: [1 mm, 3 mm], passing: [0 %, 100 %]}
+    region: {shape: cylinder, radius: 9 mm, z_min: 1 mm, z_max: 12 mm}
+boundaries:
+  - {name: bottom, type: platen, friction: 0.2}
+  - {name: wall, type: cylinder, radius: 10 mm, friction: 0.2}
+protocol:
+  - name: fall
+    stop: {time: 20 ms}
+    output: {every: 1 ms, vtk_every: 10 ms}
+)";
+
+}  // namespace
+
+TEST(Cli, HelpListsTheCommands) {
+  const auto r = run_cli("--help", fs::temp_directory_path());
+  EXPECT_EQ(r.code, 0);
+  for (const char* c : {"run", "check", "plugins", "bench"}) EXPECT_NE(r.out.find(c), std::string::npos) << c;
+}
+
+TEST(Cli, PluginsListsKindVersionAndEveryParameterWithUnitAndDefault) {
+  const auto r = run_cli("plugins", fs::temp_directory_path());
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("boundary platen (version 1.0"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("boundary cylinder (version 1.0"), std::string::npos) << r.out;
+  // name, unit, default, meaning on one line
+  EXPECT_NE(r.out.find("stress           Pa         default 0              target normal stress"), std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("radius           m          default (required)"), std::string::npos) << r.out;
+}
+
+struct BadInput {
+  const char* name;
+  const char* from;  // replaced in kSmallRun
+  const char* to;
+  const char* expected;  // the message, after "small.yaml:"
+};
+
+class CliBadInput : public ::testing::TestWithParam<BadInput> {};
+
+TEST_P(CliBadInput, CheckAndRunNameFileLineColumnAndWriteNothing) {
+  const BadInput b = GetParam();
+  const fs::path d = scratch(b.name);
+  std::string text = kSmallRun;
+  const auto pos = text.find(b.from);
+  ASSERT_NE(pos, std::string::npos);
+  text.replace(pos, std::string(b.from).size(), b.to);
+  write(d / "small.yaml", text);
+  const auto c = run_cli("check small.yaml", d);
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find(std::string("error: small.yaml:") + b.expected), std::string::npos) << c.out;
+  const auto r = run_cli("run small.yaml --quiet", d);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_FALSE(fs::exists(d / "runs")) << "a refused run must not create its folder";
+  fs::remove_all(d);
+}
+
+// Line and column checked by hand against kSmallRun (1-based). The YAML syntax
+// error is reported where yaml-cpp detects it: the line after the open bracket.
+INSTANTIATE_TEST_SUITE_P(
+    Kinds, CliBadInput,
+    ::testing::Values(
+        BadInput{"unknown_key", "  friction: 0.57\n", "  frictoin: 0.57\n",
+                 "7:3: unknown key 'frictoin' in material; did you mean 'friction'?"},
+        BadInput{"bad_unit", "shear_modulus: 0.08 GPa", "shear_modulus: 0.08 m",
+                 "5:18: invalid value for 'shear_modulus' in material: expected a pressure/stress in Pa"},
+        BadInput{"wrong_type", "count: 40", "count: [40]", "10:12: wrong type for 'count' in particles.generate"},
+        BadInput{"missing_value", "    stop: {time: 20 ms}\n", "\n",
+                 "17:5: missing required key 'stop' in protocol[0]"},
+        BadInput{"unknown_plugin", "type: cylinder", "type: cylindre",
+                 "15:24: unknown boundary plugin 'cylindre'; available: cylinder, platen"},
+        BadInput{"yaml_syntax", "  density: 2790 kg/m^3\n", "  density: [2790 kg/m^3\n",
+                 "5:16: YAML syntax error"}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST(Cli, RunWritesTheFolderAndALaterRunStartsFromItsPacking) {
+  const fs::path d = scratch("run");
+  write(d / "small.yaml", kSmallRun);
+  const auto r = run_cli("run small.yaml --out out1 --threads 1", d);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("stage 1 'fall' ends: time limit"), std::string::npos) << r.out;
+  for (const char* f : {"config.resolved.yaml", "timeseries.csv", "summary.json", "particles.pvd", "walls.pvd",
+                        "packing.csv", "log.txt"})
+    EXPECT_TRUE(fs::exists(d / "out1" / f)) << f;
+
+  // Resolved config: defaults filled in, SI numbers.
+  const YAML::Node res = YAML::LoadFile((d / "out1" / "config.resolved.yaml").string());
+  EXPECT_DOUBLE_EQ(res["material"]["shear_modulus"].as<double>(), 8e7);
+  EXPECT_DOUBLE_EQ(res["material"]["restitution"].as<double>(), 0.5);
+  EXPECT_EQ(res["seed"].as<int>(), 3);
+
+  // 20 ms at 1 ms intervals: rows at 0, 1, ..., 20 ms plus the stage-end row.
+  std::ifstream ts(d / "out1" / "timeseries.csv");
+  std::string line;
+  int rows = -1;
+  while (std::getline(ts, line)) ++rows;
+  EXPECT_EQ(rows, 22);
+
+  // Free fall for the spheres that have not landed yet: summary numbers are consistent.
+  const auto summary = nlohmann::json::parse(std::ifstream(d / "out1" / "summary.json"));
+  EXPECT_EQ(summary["status"], "completed");
+  EXPECT_EQ(summary["particles"], 40);
+  EXPECT_NEAR(summary["time"].get<double>(), 0.02, 1e-5);
+
+  // The last VTK frame holds every particle, read back with VTK's reader.
+  auto reader = vtkSmartPointer<vtkXMLPolyDataReader>::New();
+  reader->SetFileName((d / "out1" / "vtk" / "particles_000002.vtp").c_str());
+  reader->Update();
+  ASSERT_NE(reader->GetOutput(), nullptr);
+  EXPECT_EQ(reader->GetOutput()->GetNumberOfPoints(), 40);
+
+  // A second run starts from the packing: same ids and positions at t = 0.
+  const frmdem::Particles packed = frmdem::io::read_packing(d / "out1" / "packing.csv");
+  std::string second = kSmallRun;
+  const auto a = second.find("  generate:"), b = second.find("boundaries:");
+  second.replace(a, b - a, "  from: out1/packing.csv\n");
+  second.replace(second.find("stop: {time: 20 ms}"), 19, "stop: {steps: 1}");
+  write(d / "second.yaml", second);
+  const auto r2 = run_cli("run second.yaml --out out2 --quiet", d);
+  ASSERT_EQ(r2.code, 0) << r2.out;
+  const frmdem::Particles again = frmdem::io::read_packing(d / "out2" / "packing.csv");
+  ASSERT_EQ(again.size(), packed.size());
+  double moved = 0;
+  for (std::size_t i = 0; i < again.size(); ++i) {
+    const auto j = packed.index_of(again.id[i]);
+    ASSERT_NE(j, frmdem::kNoIndex);
+    moved = std::max(moved, (again.pos[i] - packed.pos[j]).norm());
+  }
+  EXPECT_LT(moved, 1e-5) << "one step moves a particle by micrometres, not more";
+  fs::remove_all(d);
+}
