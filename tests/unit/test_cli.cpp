@@ -186,3 +186,46 @@ TEST(Cli, RunWritesTheFolderAndALaterRunStartsFromItsPacking) {
   EXPECT_LT(moved, 1e-5) << "one step moves a particle by micrometres, not more";
   fs::remove_all(d);
 }
+
+TEST(Cli, BlowUpStopsWithDiagnosisExitCode3AndACheckpoint) {
+  const fs::path d = scratch("blowup");
+  std::string text = kSmallRun;
+  // A step 100x the stable one: spheres crash through each other and the floor.
+  text.replace(text.find("particles:"), 0, "time_step: {fixed: 2e-4 s}\n");
+  text.replace(text.find("stop: {time: 20 ms}"), 19, "stop: {time: 0.2 s}");
+  write(d / "small.yaml", text);
+  const auto r = run_cli("run small.yaml --out out --quiet", d);
+  EXPECT_EQ(r.code, 3) << r.out;
+  EXPECT_NE(r.out.find("error: "), std::string::npos) << r.out;
+  const auto summary = nlohmann::json::parse(std::ifstream(d / "out" / "summary.json"));
+  EXPECT_EQ(summary["status"], "blowup");
+  EXPECT_FALSE(summary["message"].get<std::string>().empty());
+  EXPECT_TRUE(fs::exists(d / "out" / "checkpoint" / "packing.csv"));
+  EXPECT_TRUE(fs::exists(d / "out" / "checkpoint" / "contacts.csv"));
+  EXPECT_FALSE(fs::exists(d / "out" / "packing.csv")) << "a blown-up state is no settled packing";
+  fs::remove_all(d);
+}
+
+TEST(Cli, InterruptFlushesOutputsAndWritesACheckpoint) {
+  const fs::path d = scratch("interrupt");
+  std::string text = kSmallRun;
+  text.replace(text.find("stop: {time: 20 ms}"), 19, "stop: {time: 1000 s}");
+  write(d / "small.yaml", text);
+  const std::string cmd = "cd '" + d.string() + "' && timeout --preserve-status -s INT 2 '" FRMDEM_BINARY_DIR
+                          "/bin/frmdem' run small.yaml --out out --quiet >/dev/null 2>&1";
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  const auto summary = nlohmann::json::parse(std::ifstream(d / "out" / "summary.json"));
+  EXPECT_EQ(summary["status"], "interrupted");
+  EXPECT_GT(summary["steps"].get<long>(), 0);
+  const frmdem::Particles p = frmdem::io::read_packing(d / "out" / "checkpoint" / "packing.csv");
+  EXPECT_EQ(p.size(), 40u);
+  // Every timeseries row is complete: the last line has all its columns.
+  std::ifstream ts(d / "out" / "timeseries.csv");
+  std::string header, line, last;
+  std::getline(ts, header);
+  while (std::getline(ts, line)) last = line;
+  EXPECT_EQ(std::count(last.begin(), last.end(), ','), std::count(header.begin(), header.end(), ','));
+  fs::remove_all(d);
+}
