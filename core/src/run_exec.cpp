@@ -153,6 +153,12 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   }
   RunFolder out(dir, *sim, vtk);
   const bool quiet = options.quiet;
+  // The writers are subscribers: the loop only says when output is due.
+  std::string stage_name;
+  sim->bus.subscribe<OutputDue>([&](const OutputDue& e) {
+    if (e.what == "timeseries") out.row(e.sim, stage_name);
+    else if (e.what == "vtk") out.vtk_frame(e.sim, stage_name);
+  });
   out.log(fmt::format("frmdem {} run '{}': {} particles, {} boundaries, {} stages, {} thread(s), output {}",
                       FRMDEM_VERSION, spec.name, sim->particles.size(), sim->boundary_count(), spec.stages.size(),
                       sim->settings().threads, dir.string()),
@@ -183,6 +189,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     const StageSpec& st = spec.stages[si];
     for (const auto& [bi, ctl] : st.controls) sim->boundary(bi).control(ctl);
     sim->set_gravity(st.has_gravity ? st.gravity : spec.kernel.gravity);
+    stage_name = st.name;
     sim->bus.publish(StageBegin{*sim, si, st.name});
     const double t0 = sim->time();
     const std::uint64_t s0 = sim->step_count();
@@ -198,12 +205,12 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       const double ts = sim->time() - t0;
       const std::uint64_t ns = sim->step_count() - s0;
       if (out_every > 0 ? sim->time() >= next_out - 1e-12 * out_every : ns >= next_out_step - s0) {
-        out.row(*sim, st.name);
+        sim->bus.publish(OutputDue{*sim, "timeseries"});
         if (out_every > 0) next_out += out_every;
         else next_out_step += out_steps;
       }
       if (st.vtk_every > 0 && sim->time() >= next_vtk - 1e-12 * st.vtk_every) {
-        out.vtk_frame(*sim, st.name);
+        if (vtk) sim->bus.publish(OutputDue{*sim, "vtk"});
         next_vtk += st.vtk_every;
       }
       if (st.max_time > 0 && ts >= st.max_time * (1 - 1e-12)) { reason = "time limit"; break; }
@@ -247,8 +254,8 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                 true);
       }
     }
-    out.row(*sim, st.name);
-    if (exit_code == 0 || exit_code == 130) out.vtk_frame(*sim, st.name);
+    sim->bus.publish(OutputDue{*sim, "timeseries"});
+    if (vtk && (exit_code == 0 || exit_code == 130)) sim->bus.publish(OutputDue{*sim, "vtk"});
     const double stage_wall = std::chrono::duration<double>(Clock::now() - stage_wall0).count();
     sim->bus.publish(StageEnd{*sim, si, st.name, reason});
     out.log(fmt::format("stage {} '{}' ends: {} at t = {:.6g} s after {} steps ({:.1f} s wall)", si + 1, st.name,

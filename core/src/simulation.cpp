@@ -243,8 +243,8 @@ void Simulation::pair_forces() {
       shear[k].setZero();
       fnv[k] = 0;
       ftv[k] = 0;
-      if constexpr (kParallel) { pf[k].setZero(); pti[k].setZero(); ptj[k].setZero(); }
-      continue;
+      continue;  // the gather skips pairs that do not touch: their buffers stay stale
+
     }
     const double dist = std::sqrt(d2);
     const double delta = rs - dist;

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 using namespace frmdem;
 
@@ -44,6 +45,8 @@ TEST(SlidingSphere, ReachesRollingAtFiveSeventhsOfInitialSpeedAtTheoreticalTime)
     }
   }
   ASSERT_GT(t_roll, 0) << "never reached rolling";
+  std::printf("[ measured ] rolling at t = %.6g s (theory %.6g), v = %.6g m/s (theory %.6g)\n", t_roll, t_theory,
+              v_roll, 5.0 / 7.0 * v0);
   EXPECT_NEAR(v_roll / (5.0 / 7.0 * v0), 1.0, 0.01) << "v at rolling " << v_roll;
   EXPECT_NEAR(t_roll / t_theory, 1.0, 0.01) << "t at rolling " << t_roll << " vs " << t_theory;
   // Once rolling, it keeps rolling at 5/7 v0 (no rolling resistance).
@@ -109,6 +112,7 @@ TEST(EnergyConservation, UndampedElasticSpheresInABoxDriftBelow1e4Over1e5Steps) 
       collisions += sim->pair_contacts() + sim->wall_contact_count();
     }
   }
+  std::printf("[ measured ] largest relative energy error over 1e5 steps: %.3g\n", worst);
   EXPECT_GT(collisions, 0u) << "the spheres never met: the test would prove nothing";
   EXPECT_LT(worst, 1e-4) << "relative energy drift";
 }

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 using namespace frmdem;
 
@@ -105,6 +106,10 @@ TEST_P(HertzImpact, DurationOverlapAndForceMatchTheoryWithinOnePercent) {
   const bool wall = GetParam();
   const Impact sim = simulate(wall, 1.0);
   const Theory th = hertz(wall);
+  std::printf("[ measured ] %s: duration %.6g / %.6g s, max overlap %.6g / %.6g m, max force %.6g / %.6g N "
+              "(simulated / Hertz)\n",
+              wall ? "sphere-wall" : "sphere-sphere", sim.duration, th.duration, sim.max_overlap, th.max_overlap,
+              sim.max_force, th.max_force);
   EXPECT_NEAR(sim.duration / th.duration, 1.0, 0.01) << "duration " << sim.duration << " vs " << th.duration;
   EXPECT_NEAR(sim.max_overlap / th.max_overlap, 1.0, 0.01) << sim.max_overlap << " vs " << th.max_overlap;
   EXPECT_NEAR(sim.max_force / th.max_force, 1.0, 0.01) << sim.max_force << " vs " << th.max_force;
@@ -119,6 +124,8 @@ class Restitution : public ::testing::TestWithParam<std::tuple<bool, double>> {}
 TEST_P(Restitution, ReboundVelocityRatioWithinTwoPercentOfRequested) {
   const auto [wall, e] = GetParam();
   const Impact sim = simulate(wall, e);
+  std::printf("[ measured ] %s e = %.2f: rebound ratio %.5f\n", wall ? "sphere-wall" : "sphere-sphere", e,
+              sim.rebound_ratio);
   EXPECT_NEAR(sim.rebound_ratio / e, 1.0, 0.02) << "requested " << e << ", got " << sim.rebound_ratio;
 }
 

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 using namespace frmdem;
 
@@ -53,6 +54,7 @@ TEST(RollingResistance, RollingSphereDeceleratesAtFiveSeventhsMuRG) {
   const double t1 = sim.time(), v1 = sim.particles.vel[0].x();
   while (sim.time() < t_end) sim.step();
   const double a = (sim.particles.vel[0].x() - v1) / (sim.time() - t1);
+  std::printf("[ measured ] rolling deceleration %.6g m/s^2 (theory %.6g)\n", a, -5.0 / 7.0 * mur * g);
   EXPECT_NEAR(a / (-5.0 / 7.0 * mur * g), 1.0, 0.02) << "deceleration " << a;
 }
 

@@ -67,7 +67,7 @@ struct ContactResult {
 // the velocity of i's contact point relative to j's; w_rel = omega_i - omega_j
 // (rolling resistance only). xi is the tangential history, updated in place.
 template <bool kRolling>
-inline ContactResult hertz_mindlin(const ContactConstants& c, const Vec3& n, double delta, double r_star,
+[[gnu::always_inline]] inline ContactResult hertz_mindlin(const ContactConstants& c, const Vec3& n, double delta, double r_star,
                                    double m_star, double a_i, double a_j, const Vec3& v_rel,
                                    const Vec3& w_rel, Vec3& xi, double dt) {
   const double a = std::sqrt(r_star * delta);  // contact radius

@@ -25,6 +25,7 @@ class Platen final : public Boundary {
     area_ = p.quantity("area");
     if (p.has("area_from")) area_from_ = p.string("area_from");
     if (area_ == 0 && disc_radius_ > 0) area_ = std::numbers::pi * disc_radius_ * disc_radius_;
+    start_ = point_;
   }
 
   void init(const BoundaryContext& ctx, const Particles&) override {

@@ -1,0 +1,80 @@
+// The boundary plugins: cylinder geometry, platen prescribed motion and the
+// servo holding a target stress, checked against hand calculation and Hertz.
+#include "test_support.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace frmdem;
+
+namespace {
+
+ParticleInit sphere(const Vec3& x, double r) {
+  ParticleInit p;
+  p.pos = x;
+  p.radius = r;
+  p.density = 2790;
+  return p;
+}
+
+}  // namespace
+
+TEST(CylinderBoundary, OverlapAndNormalFromTheAxisDistance) {
+  auto cyl = test::make_boundary("cylinder", "{radius: 10 mm, center: [1 mm, 0, 0]}");
+  Particles p;
+  p.add(sphere(Vec3(0.001 + 0.0095 * std::cos(0.3), 0.0095 * std::sin(0.3), 0.02), 0.001));  // 0.5 mm into the wall
+  p.add(sphere(Vec3(0.001, 0.0085, -0.05), 0.001));                                           // 0.5 mm clear
+  p.add(sphere(Vec3(0.001, 0.0, 0.0), 0.001));                                                // on the axis
+  WallContacts wc;
+  cyl->detect(p, wc);
+  ASSERT_EQ(wc.size(), 1u);
+  EXPECT_EQ(wc.particle[0], 0u);
+  EXPECT_NEAR(wc.overlap[0], 0.0005, 1e-12);
+  EXPECT_NEAR(wc.normal[0].x(), -std::cos(0.3), 1e-12);  // pointing back to the axis
+  EXPECT_NEAR(wc.normal[0].y(), -std::sin(0.3), 1e-12);
+  EXPECT_NEAR(wc.normal[0].z(), 0.0, 1e-12);
+}
+
+TEST(PlatenBoundary, DiscRadiusLimitsContactsAndPrescribedVelocityMovesThePlane) {
+  auto plat = test::make_boundary("platen", "{point: [0, 0, 5 mm], normal: [0, 0, -1], radius: 4 mm}");
+  plat->control(test::controls("platen", "{mode: velocity, velocity: 0.1 m/s}"));
+  Particles p;
+  p.add(sphere(Vec3(0.0, 0.0, 0.0045), 0.001));   // under the disc, 0.5 mm overlap
+  p.add(sphere(Vec3(0.005, 0.0, 0.0045), 0.001)); // outside the disc radius
+  WallContacts wc;
+  plat->detect(p, wc);
+  ASSERT_EQ(wc.size(), 1u);
+  EXPECT_NEAR(wc.overlap[0], 0.0005, 1e-12);
+  EXPECT_NEAR(wc.normal[0].z(), -1.0, 1e-15);
+  for (int s = 0; s < 100; ++s) plat->advance(StepInfo{s * 1e-5, 1e-5, static_cast<std::uint64_t>(s)});
+  const BoundaryState st = plat->state();
+  EXPECT_NEAR(st.position.z(), 0.005 - 0.1 * 1e-3, 1e-12);  // moved 0.1 mm towards the particles
+  EXPECT_NEAR(st.velocity.z(), -0.1, 1e-15);
+  EXPECT_NEAR(st.get("offset"), 1e-4, 1e-12);
+  EXPECT_NEAR(st.area, M_PI * 16e-6, 1e-15);
+}
+
+TEST(PlatenBoundary, ServoHoldsTheTargetStressOnASphereAtTheHertzOverlap) {
+  // One sphere between a fixed floor and a servo platen pressing down with
+  // sigma over area A: in equilibrium F = sigma A = k delta^(3/2) at each wall.
+  const double R = 1e-3, sigma = 1e5, A = 1e-5;  // F = 1 N
+  KernelSettings k;
+  k.material.restitution = 0.2;
+  k.material.local_damping = 0.5;
+  k.gravity = Vec3::Zero();
+  Simulation sim(k);
+  sim.add_particle(sphere(Vec3(0, 0, R), R));
+  sim.add_boundary("floor", test::make_boundary("platen", "{friction: 0.2}"));
+  sim.add_boundary("top", test::make_boundary("platen", "{point: [0, 0, 2.02 mm], normal: [0, 0, -1], area: 1e-5}"));
+  sim.boundary(1).control(test::controls("platen", "{mode: servo, stress: 100 kPa, gain: 2e-6, max_velocity: 0.05}"));
+  sim.init();
+  for (int s = 0; s < 200000; ++s) sim.step();
+  const BoundaryState top = sim.boundary(1).state();
+  EXPECT_NEAR(top.stress / sigma, 1.0, 0.01) << "servo stress " << top.stress;
+  const double kh = 4.0 / 3.0 * k.material.e_star() * std::sqrt(R);
+  const double delta = std::pow(sigma * A / kh, 2.0 / 3.0);
+  // The gap between the walls is 2R minus the two Hertz overlaps.
+  EXPECT_NEAR((top.position.z() - (2 * R - 2 * delta)) / delta, 0.0, 0.01) << "platen at " << top.position.z();
+  EXPECT_NEAR(-sim.boundary(0).state().force.z(), sigma * A, 0.01 * sigma * A);  // the floor carries it too
+}
