@@ -20,6 +20,9 @@ void print_specs(const std::vector<config::ParamSpec>& specs, const char* indent
   for (const auto& s : specs) {
     fmt::print("{}{:<16} {:<10} default {:<14} {}\n", indent, s.name, s.unit.empty() ? "-" : s.unit,
                s.default_value ? *s.default_value : "(required)", s.meaning);
+    // Choices and bounds, as the validator states them.
+    if (s.kind == config::Kind::Choice || s.min || s.max)
+      fmt::print("{}{:<16} {:<10}         {}\n", indent, "", "", config::describe(s));
   }
 }
 
@@ -84,11 +87,18 @@ int main(int argc, char** argv) {
   bench->add_option("--threads", bo.threads, "threads")->default_val(1);
   bench->add_option("--skin", bo.skin, "Verlet skin, m")->default_val(1e-4);
 
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version exit 0; any usage error is bad input like any other: 2.
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
 
+  // Outlives every object and exception that came from a plugin library.
+  PluginRegistry reg;
   try {
     if (*run) {
-      PluginRegistry reg;
       reg.scan(plugin_search_path(run_file));
       RunSpec spec = load_run_spec(run_file, reg);
       RunOptions opt;
@@ -98,15 +108,17 @@ int main(int argc, char** argv) {
       return execute_run(spec, reg, opt);
     }
     if (*check) {
-      PluginRegistry reg;
       reg.scan(plugin_search_path(check_file));
       RunSpec spec = load_run_spec(check_file, reg);
-      fmt::print("{}: OK ({} boundaries, {} stages)\n", check_file, spec.boundary_names.size(), spec.stages.size());
+      // Everything `run` does before its first step: particles, boundaries and their references.
+      auto sim = build_simulation(spec, reg);
+      sim->init();
+      fmt::print("{}: OK ({} particles, {} boundaries, {} stages, time step {:.4g} s)\n", check_file,
+                 sim->particles.size(), spec.boundary_names.size(), spec.stages.size(), sim->dt());
       return 0;
     }
     if (*plugins) return cmd_plugins(plugin_dirs);
     if (*bench) {
-      PluginRegistry reg;
       reg.scan(PluginRegistry::default_search_path());
       return run_bench(bo, reg);
     }

@@ -400,6 +400,8 @@ Location location_of(const YAML::Node& node, const std::string& file) {
   return loc;
 }
 
+ConfigError::~ConfigError() = default;
+
 ConfigError::ConfigError(const Location& where, const std::string& message)
     : std::runtime_error(where.str() + ": " + message), where_(where), message_(message) {}
 

@@ -18,6 +18,9 @@
 
 namespace frmdem {
 
+PluginError::~PluginError() = default;
+
+
 namespace fs = std::filesystem;
 
 const char* to_string(PluginKind k) {

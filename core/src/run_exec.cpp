@@ -34,7 +34,7 @@ class RunFolder {
   RunFolder(const fs::path& dir, const Simulation& sim, bool vtk) : dir_(dir), vtk_(vtk) {
     fs::create_directories(dir_);
     if (vtk_) fs::create_directories(dir_ / "vtk");
-    log_.open(dir_ / "log.txt", std::ios::app);
+    log_.open(dir_ / "log.txt", std::ios::trunc);
     columns_ = {"step", "time", "stage", "particles", "contacts", "wall_contacts", "kinetic_energy",
                 "elastic_energy", "gravity_energy", "unbalanced_force_ratio", "dt", "max_overlap_ratio"};
     for (std::size_t k = 0; k < sim.boundary_count(); ++k) {
@@ -136,7 +136,8 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   // Everything that can fail on input fails before the folder is touched.
   std::unique_ptr<Simulation> sim = build_simulation(spec, registry);
   if (options.threads > 0) sim->set_threads(options.threads);
-  const fs::path dir = options.out_dir.empty() ? fs::path("runs") / spec.name : options.out_dir;
+  sim->init();  // boundaries check their references here, before anything is written
+  const fs::path dir = options.out_dir.empty() ? fs::path("runs") / spec.file.stem() : options.out_dir;
   const bool vtk = spec.output.boolean("vtk");
   const double progress_every = spec.output.quantity("progress_every");
   const auto health_every = static_cast<std::uint64_t>(spec.output.integer("health_every"));
@@ -155,9 +156,17 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   const bool quiet = options.quiet;
   // The writers are subscribers: the loop only says when output is due.
   std::string stage_name;
+  // A stage that ends on a due output would write the same state twice.
+  std::uint64_t last_row = UINT64_MAX, last_frame = UINT64_MAX;
   sim->bus.subscribe<OutputDue>([&](const OutputDue& e) {
-    if (e.what == "timeseries") out.row(e.sim, stage_name);
-    else if (e.what == "vtk") out.vtk_frame(e.sim, stage_name);
+    const std::uint64_t step = e.sim.step_count();
+    if (e.what == "timeseries" && step != last_row) {
+      out.row(e.sim, stage_name);
+      last_row = step;
+    } else if (e.what == "vtk" && step != last_frame) {
+      out.vtk_frame(e.sim, stage_name);
+      last_frame = step;
+    }
   });
   out.log(fmt::format("frmdem {} run '{}': {} particles, {} boundaries, {} stages, {} thread(s), output {}",
                       FRMDEM_VERSION, spec.name, sim->particles.size(), sim->boundary_count(), spec.stages.size(),
@@ -174,22 +183,22 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
 
   const auto wall0 = Clock::now();
   double particle_steps = 0;
-  sim->init();
-  out.log(fmt::format("time step {:.4g} s (Rayleigh x {} at r_min = {:.4g} m), skin {:.4g} m, {} neighbour levels",
-                      sim->dt(), spec.kernel.dt_safety, sim->particles.min_radius(), sim->settings().skin,
-                      sim->neighbors.levels()),
+  const std::string dt_how = spec.kernel.dt_fixed > 0 ? std::string("fixed")
+                                                     : fmt::format("Rayleigh x {} at r_min = {:.4g} m",
+                                                                   spec.kernel.dt_safety, sim->particles.min_radius());
+  out.log(fmt::format("time step {:.4g} s ({}), skin {:.4g} m, {} neighbour levels", sim->dt(), dt_how,
+                      sim->settings().skin, sim->neighbors.levels()),
           !quiet);
   nlohmann::json stages = nlohmann::json::array();
   std::string status = "completed", message;
   int exit_code = 0;
-  const double initial_energy = sim->kinetic_energy();
-  (void)initial_energy;
 
   for (std::size_t si = 0; si < spec.stages.size() && exit_code == 0; ++si) {
     const StageSpec& st = spec.stages[si];
     for (const auto& [bi, ctl] : st.controls) sim->boundary(bi).control(ctl);
     sim->set_gravity(st.has_gravity ? st.gravity : spec.kernel.gravity);
     stage_name = st.name;
+    sim->particles.pos0 = sim->particles.pos;  // VTK displacement counts from the start of the stage
     sim->bus.publish(StageBegin{*sim, si, st.name});
     const double t0 = sim->time();
     const std::uint64_t s0 = sim->step_count();

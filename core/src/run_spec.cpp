@@ -17,10 +17,10 @@ namespace fs = std::filesystem;
 const std::vector<ParamSpec>& top_level_spec() {
   static const std::vector<ParamSpec> spec = {
       string("name", "", "run name (default: the file name without extension)"),
-      integer("seed", "1", "seed of every random stream (generation, strengths, fragment orientation)"),
+      integer("seed", "1", "seed of every random stream (specimen generation)"),
       integer("threads", "0", "OpenMP threads (0: all cores); results are identical for any count"),
       node("plugin_path", false, "extra folders searched for plugin libraries, before FRMDEM_PLUGIN_PATH"),
-      node("material", false, "particle material (see `frmdem check --schema`)"),
+      node("material", false, "particle material: density, moduli, friction, restitution, damping"),
       vector3("gravity", "m/s^2", "[0, 0, -9.81]", "gravitational acceleration"),
       node("time_step", false, "time-step settings"),
       node("neighbor", false, "neighbour search settings"),
@@ -168,7 +168,7 @@ const std::vector<ParamSpec>& settled_spec() {
 const std::vector<ParamSpec>& stage_output_spec() {
   static const std::vector<ParamSpec> s = [] {
     std::vector<ParamSpec> v = {
-        quantity("every", "s", "0", "simulated time between timeseries rows (0: 1/100 of the stage time)"),
+        quantity("every", "s", "0", "simulated time between timeseries rows (0: 1/100 of the stage's time or step limit)"),
         quantity("vtk_every", "s", "0", "simulated time between VTK frames (0: stage end only)"),
     };
     v[0].min = 0; v[1].min = 0;
@@ -232,6 +232,19 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
   spec.file = file;
   Params top = validate(root, top_level_spec(), fname, "the run file");
   spec.name = top.given("name") ? top.string("name") : file.stem().string();
+  if (top.given("plugin_path")) {
+    const YAML::Node pp = top.node("plugin_path");
+    std::vector<YAML::Node> entries;
+    if (pp.IsScalar()) entries.push_back(pp);
+    else if (pp.IsSequence()) for (const auto& n : pp) entries.push_back(n);
+    else fail_at(pp, fname, "plugin_path must be a folder or a list of folders");
+    for (const auto& n : entries) {
+      if (!n.IsScalar()) fail_at(n, fname, "plugin_path entries must be folder names");
+      fs::path d = n.as<std::string>();
+      if (d.is_relative()) d = file.parent_path() / d;
+      if (!fs::is_directory(d)) fail_at(n, fname, "plugin folder '" + d.string() + "' does not exist");
+    }
+  }
   spec.seed = static_cast<std::uint64_t>(top.integer("seed"));
   const long long threads = top.integer("threads");
   if (threads < 0) top.fail("threads", "threads must be 0 (all cores) or positive");
@@ -302,6 +315,11 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     Params rg = validate(gp.node("region"), region_spec(), fname, "particles.generate.region");
     if (rg.string("shape") == "cylinder" && (rg.quantity("radius") <= 0 || rg.quantity("z_max") <= rg.quantity("z_min")))
       throw ConfigError(rg.map_location(), "a cylinder region needs radius > 0 and z_max > z_min");
+    if (rg.string("shape") == "box") {
+      const auto lo = rg.quantities("lo"), hi = rg.quantities("hi");
+      if (!(hi[0] > lo[0] && hi[1] > lo[1] && hi[2] > lo[2]))
+        throw ConfigError(rg.map_location(), "a box region needs hi above lo in x, y and z");
+    }
     YAML::Node rg_res = gp.resolved();
     rg_res["grading"] = gr.resolved();
     rg_res["region"] = rg.resolved();
@@ -409,6 +427,14 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     res_p.push_back(rs);
   }
   resolved["protocol"] = res_p;
+  // Stage settings are checked by the plugins themselves, on throwaway
+  // instances, so `check` finds what `run` would (a servo without a stress, ...).
+  for (std::size_t bi = 0; bi < spec.boundary_names.size(); ++bi) {
+    auto probe = registry.make_boundary(spec.boundary_types[bi], spec.boundary_params[bi]);
+    for (const auto& st : spec.stages)
+      for (const auto& [k, ctl] : st.controls)
+        if (k == bi) probe->control(ctl);
+  }
   spec.output = sub(top, "output", output_spec(), fname, "output");
   resolved["output"] = spec.output.resolved();
   spec.resolved = resolved;

@@ -120,11 +120,16 @@ void Simulation::ensure_neighbors() {
 void Simulation::init() {
   resize_wall_history();
   BoundaryContext ctx;
-  ctx.state_of = [this](const std::string& n) {
+  auto lookup = [this](const std::string& n) -> const Boundary& {
     auto k = find_boundary(n);
     if (!k) throw std::invalid_argument("no boundary named '" + n + "'");
-    return boundaries_[*k].impl->state();
+    return *boundaries_[*k].impl;
   };
+  ctx.state_of = [lookup](const std::string& n) { return lookup(n).state(); };
+  ctx.geometry_of = [lookup](const std::string& n, const std::string& key) { return lookup(n).geometry(key); };
+  ctx.exists = [this](const std::string& n) { return find_boundary(n).has_value(); };
+  ctx.domain_lo = settings_.domain_lo;
+  ctx.domain_hi = settings_.domain_hi;
   for (auto& b : boundaries_) {
     ctx.name = b.name;
     b.impl->init(ctx, particles);

@@ -146,12 +146,12 @@ TEST(Cli, RunWritesTheFolderAndALaterRunStartsFromItsPacking) {
   EXPECT_DOUBLE_EQ(res["material"]["restitution"].as<double>(), 0.5);
   EXPECT_EQ(res["seed"].as<int>(), 3);
 
-  // 20 ms at 1 ms intervals: rows at 0, 1, ..., 20 ms plus the stage-end row.
+  // 20 ms at 1 ms intervals: rows at 0, 1, ..., 20 ms; the stage-end row is the 20 ms one, not repeated.
   std::ifstream ts(d / "out1" / "timeseries.csv");
   std::string line;
   int rows = -1;
   while (std::getline(ts, line)) ++rows;
-  EXPECT_EQ(rows, 22);
+  EXPECT_EQ(rows, 21);
 
   // Free fall for the spheres that have not landed yet: summary numbers are consistent.
   const auto summary = nlohmann::json::parse(std::ifstream(d / "out1" / "summary.json"));
@@ -228,4 +228,46 @@ TEST(Cli, InterruptFlushesOutputsAndWritesACheckpoint) {
   while (std::getline(ts, line)) last = line;
   EXPECT_EQ(std::count(last.begin(), last.end(), ','), std::count(header.begin(), header.end(), ','));
   fs::remove_all(d);
+}
+
+TEST(Cli, CheckCatchesStageSettingsAndBoundaryReferencesThatOnlyARunWouldMeet) {
+  const fs::path d = scratch("refs");
+  std::string text = kSmallRun;
+  // Platens and cylinder that refer to each other (area from the cylinder, height between the platens).
+  text.replace(text.find("boundaries:"), text.find("protocol:") - text.find("boundaries:"),
+               "boundaries:\n"
+               "  - {name: bottom, type: platen, area_from: wall}\n"
+               "  - {name: top, type: platen, point: [0, 0, 14 mm], normal: [0, 0, -1], area_from: wall}\n"
+               "  - {name: wall, type: cylinder, radius: 10 mm, height_between: \"bottom, top\"}\n");
+  std::string servo_without_stress = text;
+  servo_without_stress.replace(servo_without_stress.find("    stop:"), 0, "    boundaries:\n      top: {mode: servo}\n");
+  write(d / "a.yaml", servo_without_stress);
+  auto r = run_cli("check a.yaml", d);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("error: a.yaml:20:12: a servo-controlled platen needs a positive target stress"),
+            std::string::npos) << r.out;
+
+  std::string unknown_ref = text;
+  unknown_ref.replace(unknown_ref.find("area_from: wall}"), 16, "area_from: wal}");
+  write(d / "b.yaml", unknown_ref);
+  r = run_cli("check b.yaml", d);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("error: b.yaml:14:45: area_from: no boundary named 'wal'"), std::string::npos) << r.out;
+  r = run_cli("run b.yaml --quiet", d);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_FALSE(fs::exists(d / "runs"));
+
+  write(d / "c.yaml", text);
+  r = run_cli("run c.yaml --quiet", d);
+  ASSERT_EQ(r.code, 0) << r.out;
+  // The cylinder's stress is taken over the platens' distance: 14 mm.
+  const auto summary = nlohmann::json::parse(std::ifstream(d / "runs" / "c" / "summary.json"));
+  EXPECT_NEAR(summary["boundaries"]["wall"]["geometry"]["height"].get<double>(), 0.014, 1e-12);
+  fs::remove_all(d);
+}
+
+TEST(Cli, MissingFileIsExitCode2) {
+  const auto r = run_cli("check no_such_file.yaml", fs::temp_directory_path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("no_such_file.yaml"), std::string::npos) << r.out;
 }

@@ -25,6 +25,10 @@ Location location_of(const YAML::Node& node, const std::string& file);
 class ConfigError : public std::runtime_error {
  public:
   ConfigError(const Location& where, const std::string& message);
+  ConfigError(const ConfigError&) = default;
+  // Out of line: the vtable and typeinfo live in libfrmdem, so an error thrown
+  // by a plugin does not point into the plugin's library once it is unloaded.
+  ~ConfigError() override;
   const Location& where() const { return where_; }
   const std::string& message() const { return message_; }
 

@@ -43,10 +43,12 @@ inline double rayleigh_dt(double r_min, double density, double shear_modulus, do
 // share one material for now; walls use it too, with their own friction).
 struct ContactConstants {
   double e_star = 0, g_star = 0, eta = 0, friction = 0, rolling = 0;
+  double t_over_n = 0;  // sqrt(S_t / S_n) = sqrt(4 G* / E*): c_t = c_n t_over_n, one sqrt less per contact
   static ContactConstants from(const Material& m, double friction) {
     ContactConstants c;
     c.e_star = m.e_star();
     c.g_star = m.g_star();
+    c.t_over_n = std::sqrt(4 * c.g_star / c.e_star);
     c.eta = damping_for_restitution(m.restitution);
     c.friction = friction;
     c.rolling = m.rolling_friction;
@@ -75,7 +77,8 @@ template <bool kRolling>
   const double st = 8.0 * c.g_star * a;
   const double vn = v_rel.dot(n);  // > 0 approaching
   const Vec3 vt = v_rel - vn * n;
-  double fn = (2.0 / 3.0) * sn * delta + c.eta * std::sqrt((2.0 / 3.0) * m_star * sn) * vn;
+  const double cn = c.eta * std::sqrt((2.0 / 3.0) * m_star * sn);
+  double fn = (2.0 / 3.0) * sn * delta + cn * vn;
   if (fn < 0) fn = 0;  // no attraction at the end of a damped impact
 
   // Rotate the history into the current tangent plane, keeping its length.
@@ -86,7 +89,7 @@ template <bool kRolling>
     if (p2 > 0) xi *= std::sqrt(xi2 / p2);
   }
   xi += vt * dt;
-  Vec3 ft = -st * xi - c.eta * std::sqrt((2.0 / 3.0) * m_star * st) * vt;
+  Vec3 ft = -st * xi - (cn * c.t_over_n) * vt;
   const double ft2 = ft.squaredNorm();
   const double limit = c.friction * fn;
   if (ft2 > limit * limit) {

@@ -124,7 +124,7 @@ struct ParticleVtkOptions {
   bool displacement = true;       // "displacement" (3): pos - pos0
   bool generation = true;         // "generation": 0 for original grains, +1 per breakage
   bool parent = false;            // "parent": parent id, -1 for none
-  bool force = false;             // "force" (3): the last computed contact force
+  bool force = false;             // "force" (3): the last total force (contacts, gravity, damping)
   bool material = false;          // "material"
   bool strength = false;          // "strength"
   // Caller's per-particle scalars, one value per particle (index order), e.g. "stress_q".

@@ -16,7 +16,7 @@ namespace frmdem {
 
 enum ParticleFlags : std::uint32_t {
   kFlagNone = 0,
-  kFlagFixed = 1u << 0,        // position and velocity not integrated
+  kFlagFixed = 1u << 0,        // infinite mass: forces do not accelerate it; it moves at its set velocity
   kFlagUnbreakable = 1u << 1,  // below the comminution limit or excluded by the user
 };
 
@@ -38,7 +38,7 @@ class Particles {
  public:
   // Per-particle arrays (public for bulk loops; sizes always equal size()).
   std::vector<Vec3> pos, vel, omega, force, torque;
-  std::vector<Vec3> pos0;  // reference position (start of the current stage / shear) for displacement
+  std::vector<Vec3> pos0;  // reference position for displacement (the run driver resets it at each stage start)
   std::vector<double> radius, mass, inv_mass, inv_inertia, density, strength;
   std::vector<std::uint16_t> material, generation;
   std::vector<std::uint32_t> flags;

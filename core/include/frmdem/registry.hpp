@@ -13,6 +13,8 @@ namespace frmdem {
 class PluginError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
+  PluginError(const PluginError&) = default;
+  ~PluginError() override;  // out of line, as ConfigError
 };
 
 struct LoadedPlugin {

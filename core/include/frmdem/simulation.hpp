@@ -19,7 +19,7 @@ struct KernelSettings {
   Vec3 gravity = Vec3(0, 0, -9.81);
   double dt_safety = 0.2;  // fraction of the Rayleigh step at the smallest radius
   double dt_fixed = 0;     // > 0: use this step instead (benchmarks)
-  double skin = 0;         // Verlet skin, m; 0: 0.1 x the smallest radius... set at init
+  double skin = 0;         // Verlet skin, m; 0: 0.2 x the smallest radius at init
   int threads = 1;
   int sort_every = 50;     // re-sort particles for locality every this many rebuilds (0: never)
   // Particles outside this box stop the run with a diagnosis (default: unbounded).

@@ -33,10 +33,16 @@ class Cylinder final : public Boundary {
         return s;
       };
       height_between_ = {trim(hb.substr(0, comma)), trim(hb.substr(comma + 1))};
+      height_where_ = p.where("height_between");
     }
   }
 
-  void init(const BoundaryContext& ctx, const Particles&) override { ctx_ = ctx; }
+  void init(const BoundaryContext& ctx, const Particles&) override {
+    ctx_ = ctx;
+    for (const auto& n : height_between_)
+      if (!ctx.exists(n) || std::isnan(ctx.geometry_of(n, "z")))
+        throw ConfigError(height_where_, "height_between: '" + n + "' is not a platen of this run");
+  }
 
   void advance(const StepInfo&) override {}
 
@@ -70,9 +76,10 @@ class Cylinder final : public Boundary {
 
   double height() const {
     if (height_between_.size() == 2 && ctx_.state_of) {
-      const auto a = ctx_.state_of(height_between_[0]).position;
-      const auto b = ctx_.state_of(height_between_[1]).position;
-      return std::abs((b - a).dot(axis_));
+      auto point = [this](const std::string& n) {
+        return Vec3(ctx_.geometry_of(n, "x"), ctx_.geometry_of(n, "y"), ctx_.geometry_of(n, "z"));
+      };
+      return std::abs((point(height_between_[1]) - point(height_between_[0])).dot(axis_));
     }
     return height_;
   }
@@ -88,6 +95,11 @@ class Cylinder final : public Boundary {
     s.contacts = contacts_;
     s.geometry = {{"radius", radius_}, {"height", h}, {"radial_force", radial_force_}};
     return s;
+  }
+
+  double geometry(const std::string& key) const override {
+    if (key == "radius") return radius_;
+    return Boundary::geometry(key);
   }
 
   double friction() const override { return friction_; }
@@ -115,6 +127,7 @@ class Cylinder final : public Boundary {
   Vec3 center_, axis_;
   double radius_ = 0, friction_ = 0.2, height_ = 0, radial_force_ = 0;
   std::vector<std::string> height_between_;
+  config::Location height_where_;
   Vec3 force_ = Vec3::Zero();
   std::size_t contacts_ = 0;
 };

@@ -23,7 +23,10 @@ class Platen final : public Boundary {
     friction_ = p.quantity("friction");
     disc_radius_ = p.quantity("radius");
     area_ = p.quantity("area");
-    if (p.has("area_from")) area_from_ = p.string("area_from");
+    if (p.has("area_from")) {
+      area_from_ = p.string("area_from");
+      area_from_where_ = p.where("area_from");
+    }
     if (area_ == 0 && disc_radius_ > 0) area_ = std::numbers::pi * disc_radius_ * disc_radius_;
     start_ = point_;
   }
@@ -31,6 +34,12 @@ class Platen final : public Boundary {
   void init(const BoundaryContext& ctx, const Particles&) override {
     ctx_ = ctx;
     start_ = point_;
+    if (!area_from_.empty()) {
+      if (!ctx.exists(area_from_))
+        throw ConfigError(area_from_where_, "area_from: no boundary named '" + area_from_ + "'");
+      if (!(ctx.geometry_of(area_from_, "radius") > 0))
+        throw ConfigError(area_from_where_, "area_from: boundary '" + area_from_ + "' has no radius (use a cylinder)");
+    }
   }
 
   void control(const Params& c) override {
@@ -75,7 +84,7 @@ class Platen final : public Boundary {
 
   double loaded_area() const {
     if (!area_from_.empty() && ctx_.state_of) {
-      const double r = ctx_.state_of(area_from_).get("radius", 0.0);
+      const double r = ctx_.geometry_of(area_from_, "radius");
       return std::numbers::pi * r * r;
     }
     return area_;
@@ -97,6 +106,15 @@ class Platen final : public Boundary {
     s.contacts = contacts_;
     s.geometry = {{"offset", (point_ - start_).dot(normal_)}, {"x", point_.x()}, {"y", point_.y()}, {"z", point_.z()}};
     return s;
+  }
+
+  double geometry(const std::string& key) const override {
+    if (key == "x") return point_.x();
+    if (key == "y") return point_.y();
+    if (key == "z") return point_.z();
+    if (key == "offset") return (point_ - start_).dot(normal_);
+    if (key == "radius" && disc_radius_ > 0) return disc_radius_;
+    return Boundary::geometry(key);
   }
 
   double friction() const override { return friction_; }
@@ -132,6 +150,7 @@ class Platen final : public Boundary {
   Vec3 point_, start_, normal_;
   double friction_ = 0.2, disc_radius_ = 0, area_ = 0;
   std::string area_from_;
+  config::Location area_from_where_;
   std::string mode_ = "fixed";
   double speed_ = 0, target_ = 0, gain_ = 0, max_speed_ = 0;
   double velocity_n_ = 0;

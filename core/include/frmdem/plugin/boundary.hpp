@@ -72,8 +72,14 @@ struct SurfaceMesh {
 // Given to Boundary::init: the run around a boundary.
 struct BoundaryContext {
   std::string name;                                        // this boundary's name in the YAML
-  std::function<BoundaryState(const std::string&)> state_of;  // another boundary's state, by name
-  Vec3 domain_lo = Vec3::Zero(), domain_hi = Vec3::Zero(); // bounding box of the run
+  // Another boundary's geometric scalar (its Boundary::geometry), by name;
+  // throws std::invalid_argument for an unknown boundary name. Use this, not
+  // state_of, inside state(): geometry never asks other boundaries, so two
+  // boundaries that refer to each other cannot recurse.
+  std::function<double(const std::string& boundary, const std::string& key)> geometry_of;
+  std::function<BoundaryState(const std::string&)> state_of;  // another boundary's full state, by name
+  std::function<bool(const std::string&)> exists;             // is there a boundary of this name
+  Vec3 domain_lo = Vec3::Zero(), domain_hi = Vec3::Zero();    // box outside which particles stop the run
 };
 
 class Boundary {
@@ -91,6 +97,12 @@ class Boundary {
   // The forces the kernel computed for the contacts this boundary detected.
   virtual void reactions(const WallContacts& c, const Particles& p) = 0;
   virtual BoundaryState state() const = 0;
+  // A named geometric scalar ("radius", "x", "y", "z", ...), NaN if unknown.
+  // Must not call other boundaries (see BoundaryContext::geometry_of).
+  virtual double geometry(const std::string& key) const {
+    (void)key;
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   // Coulomb friction coefficient of particle contacts with this boundary.
   virtual double friction() const = 0;
   // Largest stable step of the boundary's own dynamics (flexible boundaries).
