@@ -1,136 +1,8 @@
 // The rigid inner surface of a cylinder of fixed radius (particles inside).
-#include <frmdem/plugin/plugin.hpp>
-
-#include <cmath>
-#include <numbers>
+#include "../common/cylinder_wall.hpp"
 
 namespace frmdem {
 namespace {
-
-using namespace config;
-
-class Cylinder final : public Boundary {
- public:
-  explicit Cylinder(const Params& p) {
-    const auto c = p.quantities("center");
-    const auto a = p.quantities("axis");
-    center_ = Vec3(c[0], c[1], c[2]);
-    axis_ = Vec3(a[0], a[1], a[2]);
-    if (axis_.norm() == 0) p.fail("axis", "the axis of a cylinder must not be zero");
-    axis_.normalize();
-    radius_ = p.quantity("radius");
-    if (radius_ <= 0) p.fail("radius", "the radius of a cylinder must be positive");
-    friction_ = p.quantity("friction");
-    height_ = p.quantity("height");
-    const std::string hb = p.has("height_between") ? p.string("height_between") : "";
-    if (!hb.empty()) {
-      auto comma = hb.find(',');
-      if (comma == std::string::npos)
-        p.fail("height_between", "expected two boundary names separated by a comma, e.g. \"bottom, top\"");
-      auto trim = [](std::string s) {
-        s.erase(0, s.find_first_not_of(" \t"));
-        s.erase(s.find_last_not_of(" \t") + 1);
-        return s;
-      };
-      height_between_ = {trim(hb.substr(0, comma)), trim(hb.substr(comma + 1))};
-      height_where_ = p.where("height_between");
-    }
-  }
-
-  void init(const BoundaryContext& ctx, const Particles&) override {
-    ctx_ = ctx;
-    for (const auto& n : height_between_)
-      if (!ctx.exists(n) || std::isnan(ctx.geometry_of(n, "z")))
-        throw ConfigError(height_where_, "height_between: '" + n + "' is not a platen of this run");
-  }
-
-  void advance(const StepInfo&) override {}
-
-  void detect(const Particles& p, WallContacts& out) override {
-    const std::size_t n = p.size();
-    const Vec3 zero = Vec3::Zero();
-    for (std::size_t i = 0; i < n; ++i) {
-      const Vec3 rel = p.pos[i] - center_;
-      const Vec3 radial = rel - rel.dot(axis_) * axis_;
-      const double rho2 = radial.squaredNorm();
-      const double reach = radius_ - p.radius[i];
-      if (rho2 <= reach * reach) continue;
-      const double rho = std::sqrt(rho2);
-      const double delta = rho + p.radius[i] - radius_;
-      if (rho == 0) continue;
-      out.push(static_cast<Index>(i), delta, -radial / rho, zero);
-    }
-  }
-
-  void reactions(const WallContacts& c, const Particles& p) override {
-    double radial = 0;
-    Vec3 f = Vec3::Zero();
-    for (std::size_t k = 0; k < c.size(); ++k) {
-      f -= c.force[k];
-      radial += c.force[k].dot(c.normal[k]);  // = the outward push of the particle on the wall
-    }
-    force_ = f;
-    radial_force_ = radial;
-    contacts_ = c.size();
-  }
-
-  double height() const {
-    if (height_between_.size() == 2 && ctx_.state_of) {
-      auto point = [this](const std::string& n) {
-        return Vec3(ctx_.geometry_of(n, "x"), ctx_.geometry_of(n, "y"), ctx_.geometry_of(n, "z"));
-      };
-      return std::abs((point(height_between_[1]) - point(height_between_[0])).dot(axis_));
-    }
-    return height_;
-  }
-
-  BoundaryState state() const override {
-    BoundaryState s;
-    s.mode = "fixed";
-    s.position = center_;
-    s.force = force_;
-    const double h = height();
-    s.area = 2 * std::numbers::pi * radius_ * h;
-    s.stress = s.area > 0 ? radial_force_ / s.area : 0.0;
-    s.contacts = contacts_;
-    s.geometry = {{"radius", radius_}, {"height", h}, {"radial_force", radial_force_}};
-    return s;
-  }
-
-  double geometry(const std::string& key) const override {
-    if (key == "radius") return radius_;
-    return Boundary::geometry(key);
-  }
-
-  double friction() const override { return friction_; }
-
-  void mesh(SurfaceMesh& out) const override {
-    const double h = height() > 0 ? height() : 4 * radius_;
-    const int seg = 48;
-    const Vec3 u = axis_.unitOrthogonal(), v = axis_.cross(u);
-    const Index base = static_cast<Index>(out.points.size());
-    for (int k = 0; k < seg; ++k) {
-      const double a = 2 * std::numbers::pi * k / seg;
-      const Vec3 rim = center_ + radius_ * (std::cos(a) * u + std::sin(a) * v);
-      out.points.push_back(rim);
-      out.points.push_back(rim + h * axis_);
-    }
-    for (int k = 0; k < seg; ++k) {
-      const Index a0 = base + 2 * k, a1 = a0 + 1, b0 = base + 2 * ((k + 1) % seg), b1 = b0 + 1;
-      out.triangles.push_back({a0, b0, b1});
-      out.triangles.push_back({a0, b1, a1});
-    }
-  }
-
- private:
-  BoundaryContext ctx_;
-  Vec3 center_, axis_;
-  double radius_ = 0, friction_ = 0.2, height_ = 0, radial_force_ = 0;
-  std::vector<std::string> height_between_;
-  config::Location height_where_;
-  Vec3 force_ = Vec3::Zero();
-  std::size_t contacts_ = 0;
-};
 
 PluginInfo info() {
   PluginInfo i;
@@ -138,20 +10,11 @@ PluginInfo info() {
   i.kind = PluginKind::Boundary;
   i.version = "1.0";
   i.summary = "rigid inner surface of a cylinder of fixed radius; particles stay inside";
-  i.params = {
-      quantity("radius", "m", std::nullopt, "inner radius"),
-      vector3("center", "m", "[0, 0, 0]", "a point on the axis (the mesh starts here)"),
-      vector3("axis", "", "[0, 0, 1]", "axis direction"),
-      quantity("friction", "", "0.2", "particle-wall Coulomb friction coefficient"),
-      quantity("height", "m", "0", "height the radial stress is taken over (0: from height_between)"),
-      string("height_between", "", "two platen names, \"bottom, top\", whose distance is the height"),
-  };
-  i.params[0].min = 0;
-  i.params[3].min = 0;
+  i.params = boundaries::cylinder_params();
   return i;
 }
 
-Boundary* make(const Params& p) { return new Cylinder(p); }
+Boundary* make(const config::Params& p) { return new boundaries::CylinderWall(p); }
 
 const PluginEntry* entry() {
   static const PluginEntry e{kPluginApiVersion, &info, &make, nullptr, nullptr};
