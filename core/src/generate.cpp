@@ -69,6 +69,7 @@ void generate_particles(const GenerateSpec& s, Particles& p) {
     const double u1 = rng.uniform();
     diam[k] = s.grading.sample(u1, rng.uniform());
   }
+  for (double& d : diam) d *= s.scale;
   std::sort(diam.begin(), diam.end(), std::greater<>());
   const double rmax = s.count ? diam.front() / 2 : 0;
 

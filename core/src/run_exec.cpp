@@ -1,6 +1,7 @@
 // Driving a validated run through its stages and writing the run folder.
 #include <frmdem/io.hpp>
 #include <frmdem/run.hpp>
+#include <frmdem/specimen.hpp>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -28,10 +29,43 @@ std::string hms(double s) {
                    : fmt::format("{}:{:02d}", t / 60, t % 60);
 }
 
+// Peak and critical state (mean over 29-30 % axial strain, as the paper) of a straining stage.
+void summarise_shear(const std::vector<SpecimenRow>& rows, nlohmann::json& out) {
+  const SpecimenRow* peak = &rows.front();
+  for (const auto& r : rows)
+    if (r.q_boundary > peak->q_boundary) peak = &r;
+  out["peak_q"] = peak->q_boundary;
+  out["peak_q_axial_strain"] = peak->axial_strain;
+  out["peak_stress_ratio"] = peak->stress_ratio;
+  double n = 0, p = 0, q = 0, e = 0, z = 0, pl = 0, ql = 0, inertial = 0;
+  for (const auto& r : rows) {
+    inertial = std::max(inertial, r.inertial_number);
+    if (r.axial_strain < 0.29 || r.axial_strain > 0.30 + 1e-9) continue;
+    n += 1;
+    p += r.p_boundary;
+    q += r.q_boundary;
+    e += r.void_ratio;
+    z += r.mechanical_coordination;
+    pl += r.p;
+    ql += r.q;
+  }
+  out["max_inertial_number"] = inertial;
+  if (n > 0) {
+    out["critical_state"] = {{"rows", n},
+                             {"p", p / n},
+                             {"q", q / n},
+                             {"q_over_p", q / p},
+                             {"void_ratio", e / n},
+                             {"mechanical_coordination", z / n},
+                             {"p_love_weber", pl / n},
+                             {"q_love_weber", ql / n}};
+  }
+}
+
 // Writes a run's files; owns the open streams.
 class RunFolder {
  public:
-  RunFolder(const fs::path& dir, const Simulation& sim, bool vtk) : dir_(dir), vtk_(vtk) {
+  RunFolder(const fs::path& dir, const Simulation& sim, bool vtk, bool specimen) : dir_(dir), vtk_(vtk) {
     fs::create_directories(dir_);
     if (vtk_) fs::create_directories(dir_ / "vtk");
     log_.open(dir_ / "log.txt", std::ios::trunc);
@@ -42,6 +76,8 @@ class RunFolder {
       for (const char* c : {"_stress", "_force_x", "_force_y", "_force_z", "_x", "_y", "_z", "_contacts"})
         columns_.push_back(n + c);
     }
+    if (specimen)
+      for (const auto& c : SpecimenProbe::columns()) columns_.push_back(c);
     csv_ = std::make_unique<io::CsvWriter>(dir_ / "timeseries.csv", columns_);
     if (vtk_) {
       particles_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "particles.pvd");
@@ -55,7 +91,7 @@ class RunFolder {
     log_.flush();
   }
 
-  void row(const Simulation& sim, const std::string& stage) {
+  void row(const Simulation& sim, const std::string& stage, const SpecimenRow* specimen) {
     std::vector<io::CsvCell> r;
     r.reserve(columns_.size());
     r.insert(r.end(), {io::CsvCell(sim.step_count()), io::CsvCell(sim.time()), io::CsvCell(stage),
@@ -69,6 +105,11 @@ class RunFolder {
       for (double v : {s.stress, s.force.x(), s.force.y(), s.force.z(), s.position.x(), s.position.y(), s.position.z()})
         r.emplace_back(v);
       r.emplace_back(s.contacts);
+    }
+    if (specimen) {
+      std::vector<double> v;
+      SpecimenProbe::append(*specimen, v);
+      for (double x : v) r.emplace_back(x);
     }
     csv_->row(std::span<const io::CsvCell>(r));
   }
@@ -152,16 +193,26 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     em << resolved;
     io::write_file_atomic(dir / "config.resolved.yaml", std::string(em.c_str()) + "\n");
   }
-  RunFolder out(dir, *sim, vtk);
+  RunFolder out(dir, *sim, vtk, spec.specimen.given);
+  SpecimenProbe probe(spec.specimen);
+  if (spec.specimen.given) {
+    sim->record_pair_forces(true);  // the Love-Weber stress of every row needs them
+    probe.set_reference(*sim);
+  }
+  SpecimenRow last_row_values;
   const bool quiet = options.quiet;
   // The writers are subscribers: the loop only says when output is due.
   std::string stage_name;
+  std::vector<SpecimenRow>* shear_log = nullptr;  // rows of the current straining stage, for the summary
+  std::vector<SpecimenRow> stage_rows;
   // A stage that ends on a due output would write the same state twice.
   std::uint64_t last_row = UINT64_MAX, last_frame = UINT64_MAX;
   sim->bus.subscribe<OutputDue>([&](const OutputDue& e) {
     const std::uint64_t step = e.sim.step_count();
     if (e.what == "timeseries" && step != last_row) {
-      out.row(e.sim, stage_name);
+      if (spec.specimen.given) last_row_values = probe.measure(e.sim);
+      out.row(e.sim, stage_name, spec.specimen.given ? &last_row_values : nullptr);
+      if (spec.specimen.given && shear_log) shear_log->push_back(last_row_values);
       last_row = step;
     } else if (e.what == "vtk" && step != last_frame) {
       out.vtk_frame(e.sim, stage_name);
@@ -199,6 +250,51 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     sim->set_gravity(st.has_gravity ? st.gravity : spec.kernel.gravity);
     stage_name = st.name;
     sim->particles.pos0 = sim->particles.pos;  // VTK displacement counts from the start of the stage
+    sim->set_friction(st.friction >= 0 ? st.friction : spec.kernel.material.friction);
+    sim->set_local_damping(st.local_damping >= 0 ? st.local_damping : spec.kernel.material.local_damping);
+    std::uint64_t grow_left = 0;
+    double grow_target = 0;
+    nlohmann::json stage_extra = nlohmann::json::object();
+    stage_rows.clear();
+    shear_log = nullptr;
+    if (spec.specimen.given) {
+      probe.set_reference(*sim);
+      stage_extra["void_ratio_start"] = probe.void_ratio(*sim);
+      if (st.grow_void_ratio > 0) {
+        grow_left = st.grow_steps;
+        grow_target = st.grow_void_ratio;
+      }
+      double rate = st.axial_strain_rate;
+      if (st.inertial_number > 0) {
+        // I = rate d50 sqrt(rho / p), taken at the confining stress of the lateral boundary.
+        const BoundaryState lat = sim->boundary(spec.specimen.lateral).state();
+        const double p = lat.target_stress > 0 ? lat.target_stress : lat.stress;
+        if (!(p > 0))
+          throw std::runtime_error(fmt::format("stage '{}': inertial_number needs a confining stress; the lateral "
+                                               "boundary carries none",
+                                               st.name));
+        // The platen speed is constant, so the true rate grows as 1 / (1 - strain): take the
+        // end of the stage, so that I stays at or below the request throughout.
+        const double end = st.stop_axial_strain > 0 && st.stop_axial_strain < 1 ? 1 - st.stop_axial_strain : 1.0;
+        rate = st.inertial_number * end / (probe.d50() * std::sqrt(spec.kernel.material.density / p));
+      }
+      if (rate != 0) {
+        // The top platen moves towards the specimen at rate x its initial height.
+        const std::size_t ti = spec.specimen.top;
+        const auto& info = registry.find(PluginKind::Boundary, spec.boundary_types[ti]).info;
+        YAML::Node c;
+        c["mode"] = "velocity";
+        c["velocity"] = rate * probe.reference_height();
+        sim->boundary(ti).control(config::validate(c, info.controls, spec.file.string(), st.name + " (shear)"));
+        stage_extra["axial_strain_rate"] = rate;
+        stage_extra["platen_velocity"] = rate * probe.reference_height();
+        stage_extra["d50"] = probe.d50();
+        shear_log = &stage_rows;
+        out.log(fmt::format("stage '{}': axial strain rate {:.4g} 1/s (top platen {:.4g} m/s, d50 {:.4g} m)",
+                            st.name, rate, rate * probe.reference_height(), probe.d50()),
+                !quiet);
+      }
+    }
     sim->bus.publish(StageBegin{*sim, si, st.name});
     const double t0 = sim->time();
     const std::uint64_t s0 = sim->step_count();
@@ -224,10 +320,21 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       }
       if (st.max_time > 0 && ts >= st.max_time * (1 - 1e-12)) { reason = "time limit"; break; }
       if (st.max_steps > 0 && ns >= st.max_steps) { reason = "step limit"; break; }
-      if ((st.settle_ke > 0 || st.settle_unbalanced > 0) && ts >= st.settle_after && ns % 100 == 0 && ns > 0) {
+      if (st.stop_axial_strain > 0 && probe.measure_axial_strain(*sim) >= st.stop_axial_strain) {
+        reason = "axial strain reached";
+        break;
+      }
+      const bool settling = st.settle_ke > 0 || st.settle_unbalanced > 0 || st.settle_stress > 0;
+      if (settling && grow_left == 0 && ts >= st.settle_after && ns % 100 == 0 && ns > 0) {
         const bool ke_ok = st.settle_ke == 0 || sim->kinetic_energy() / sim->particles.size() < st.settle_ke;
         const bool ub_ok = st.settle_unbalanced == 0 || sim->unbalanced_force_ratio() < st.settle_unbalanced;
-        if (ke_ok && ub_ok) { reason = "settled"; break; }
+        bool stress_ok = true;
+        for (std::size_t b = 0; b < sim->boundary_count() && st.settle_stress > 0; ++b) {
+          const BoundaryState bs = sim->boundary(b).state();
+          if (bs.target_stress > 0 && std::abs(bs.stress - bs.target_stress) > st.settle_stress * bs.target_stress)
+            stress_ok = false;
+        }
+        if (ke_ok && ub_ok && stress_ok) { reason = "settled"; break; }
       }
       if (const int sig = g_signal.load()) {
         reason = sig == SIGINT ? "interrupted (SIGINT)" : "terminated (SIGTERM)";
@@ -244,6 +351,19 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
           break;
         }
       }
+      if (grow_left > 0) {
+        // Scale every radius by the same factor so that, after grow_left more
+        // steps, the solid volume gives the target void ratio of the current specimen volume.
+        const double vs = solid_volume(sim->particles);
+        const double want = probe.geometry(*sim).volume / (1 + grow_target);
+        const double f = std::pow(want / vs, 1.0 / (3.0 * grow_left));
+        Particles& pp = sim->particles;
+        for (std::size_t i = 0; i < pp.size(); ++i) {
+          pp.radius[i] *= f;
+          pp.update_mass(static_cast<Index>(i));
+        }
+        if (--grow_left == 0) stage_extra["void_ratio_grown"] = probe.void_ratio(*sim);
+      }
       sim->step();
       particle_steps += static_cast<double>(sim->particles.size());
       const auto now = Clock::now();
@@ -253,13 +373,17 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
         double frac = 0;
         if (st.max_time > 0) frac = (sim->time() - t0) / st.max_time;
         if (st.max_steps > 0) frac = std::max(frac, double(sim->step_count() - s0) / st.max_steps);
+        if (st.stop_axial_strain > 0)
+          frac = std::max(frac, probe.measure_axial_strain(*sim) / st.stop_axial_strain);
         const double eta = frac > 0 ? el * (1 - frac) / frac : -1;
         out.log(fmt::format("{:>10}  step {:>9}  t {:.5f} s  particles {}  contacts {}  KE {:.3e} J  "
                             "unbalanced {:.3g}  {:.0f}%  ETA {}{}",
                             st.name, sim->step_count(), sim->time(), sim->particles.size(),
                             sim->pair_contacts() + sim->wall_contact_count(), sim->kinetic_energy(),
                             sim->unbalanced_force_ratio(), 100 * frac, hms(eta),
-                            st.settle_ke > 0 || st.settle_unbalanced > 0 ? " (or when settled)" : ""),
+                            st.settle_ke > 0 || st.settle_unbalanced > 0 || st.settle_stress > 0
+                                ? " (or when settled)"
+                                : ""),
                 true);
       }
     }
@@ -279,6 +403,17 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                       {"wall_seconds", stage_wall},
                       {"kinetic_energy", sim->kinetic_energy()},
                       {"unbalanced_force_ratio", sim->unbalanced_force_ratio()}});
+    if (spec.specimen.given) {
+      const SpecimenRow end = probe.measure(*sim);
+      stage_extra["void_ratio_end"] = end.void_ratio;
+      stage_extra["axial_strain_end"] = end.axial_strain;
+      stage_extra["volumetric_strain_end"] = end.volumetric_strain;
+      stage_extra["sigma_1_end"] = end.sigma_1;
+      stage_extra["sigma_3_end"] = end.sigma_3;
+      stage_extra["mechanical_coordination_end"] = end.mechanical_coordination;
+      if (!stage_rows.empty()) summarise_shear(stage_rows, stage_extra);
+      stages.back()["specimen"] = stage_extra;
+    }
   }
 
   const double wall = std::chrono::duration<double>(Clock::now() - wall0).count();
@@ -319,6 +454,27 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     bounds[sim->boundary_name(k)] = b;
   }
   summary["boundaries"] = bounds;
+  if (spec.specimen.given && !stages.empty()) {
+    // The headline numbers of a triaxial test, gathered from the stages.
+    nlohmann::json sp = nlohmann::json::object();
+    for (const auto& stg : stages) {
+      if (!stg.contains("specimen")) continue;
+      const auto& x = stg["specimen"];
+      if (x.contains("void_ratio_grown") && !sp.contains("initial_void_ratio")) {
+        sp["initial_void_ratio"] = x["void_ratio_grown"];
+        sp["generation_stage"] = stg["name"];
+      }
+      if (x.contains("peak_q")) {
+        sp["shear_stage"] = stg["name"];
+        for (const char* k : {"peak_q", "peak_q_axial_strain", "peak_stress_ratio", "max_inertial_number",
+                              "axial_strain_rate", "critical_state", "void_ratio_start", "volumetric_strain_end"})
+          if (x.contains(k)) sp[k] = x[k];
+        sp["sigma_3"] = sim->boundary(spec.specimen.lateral).state().target_stress;
+      }
+    }
+    if (!sp.contains("initial_void_ratio")) sp["initial_void_ratio"] = stages.front()["specimen"]["void_ratio_start"];
+    summary["specimen"] = sp;
+  }
   // Packing height and solid fraction help judge a deposition at a glance.
   if (!sim->particles.empty()) {
     double zmax = -1e300, zmin = 1e300, vol = 0;

@@ -27,6 +27,7 @@ const std::vector<ParamSpec>& top_level_spec() {
       node("domain", false, "box outside which a particle stops the run (default: around the initial state)"),
       node("particles", true, "where the particles come from: `from` a packing file or `generate`"),
       node("boundaries", false, "list of boundaries, each with a name and a plugin `type`"),
+      node("specimen", false, "which boundaries enclose the specimen: bottom, top (platens) and lateral"),
       node("protocol", true, "list of stages run in order"),
       node("output", false, "what the run folder gets"),
   };
@@ -100,8 +101,9 @@ const std::vector<ParamSpec>& generate_spec() {
         node("grading", true, "grading curve: `sizes` (sieve sizes) and `passing` (percent passing by mass)"),
         node("region", true, "where to place them: shape cylinder (center, radius, z_min, z_max) or box (lo, hi)"),
         integer("attempts", "200", "placement tries per sphere before giving up"),
+        quantity("scale", "", "1", "place at this fraction of the drawn diameters (then `grow` in a stage)"),
     };
-    v[0].min = 1; v[3].min = 1;
+    v[0].min = 1; v[3].min = 1; v[4].min = 0.05; v[4].max = 1;
     return v;
   }();
   return s;
@@ -135,6 +137,11 @@ const std::vector<ParamSpec>& stage_spec() {
       node("stop", true, "when the stage ends: time and/or steps, optionally `settled`"),
       node("output", false, "output intervals of this stage"),
       node("gravity", false, "gravity during this stage, [x, y, z] in m/s^2 (default: the run's)"),
+      quantity("friction", "", "-1", "particle friction during this stage (negative: the material's)"),
+      quantity("local_damping", "", "-1", "local damping during this stage (negative: the material's)"),
+      node("grow", false, "grow all radii to a void ratio of the specimen: {void_ratio, steps}"),
+      quantity("axial_strain_rate", "1/s", "0", "the top platen compresses the specimen at this rate (shear)"),
+      quantity("inertial_number", "", "0", "choose the axial strain rate from I = rate d50 sqrt(rho / sigma_3)"),
   };
   return s;
 }
@@ -144,6 +151,7 @@ const std::vector<ParamSpec>& stop_spec() {
     std::vector<ParamSpec> v = {
         quantity("time", "s", "0", "stage duration limit (simulated time)"),
         integer("steps", "0", "stage step limit"),
+        quantity("axial_strain", "", "0", "end the stage at this axial strain of the specimen (\"30 %\")"),
         node("settled", false, "end early once settled: kinetic_energy (per particle), unbalanced_force, after"),
     };
     v[0].min = 0; v[1].min = 0;
@@ -158,8 +166,9 @@ const std::vector<ParamSpec>& settled_spec() {
         quantity("kinetic_energy", "J", "0", "mean kinetic energy per particle below this (0: not checked)"),
         quantity("unbalanced_force", "", "0", "unbalanced force ratio below this (0: not checked)"),
         quantity("after", "s", "0", "start checking after this much stage time"),
+        quantity("stress", "", "0", "every servo-controlled boundary within this relative error of its target"),
     };
-    v[0].min = 0; v[1].min = 0; v[2].min = 0;
+    v[0].min = 0; v[1].min = 0; v[2].min = 0; v[3].min = 0;
     return v;
   }();
   return s;
@@ -359,6 +368,25 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     }
   }
   resolved["boundaries"] = res_b;
+  if (top.given("specimen")) {
+    static const std::vector<ParamSpec> sp = {
+        string("bottom", std::nullopt, "bottom platen (boundary name)"),
+        string("top", std::nullopt, "top platen, the one that moves in shear"),
+        string("lateral", std::nullopt, "lateral boundary: cylinder, servo_cylinder or membrane"),
+    };
+    Params sm = validate(top.node("specimen"), sp, fname, "specimen");
+    auto index_of = [&](const char* key) {
+      const std::string n = sm.string(key);
+      auto it = std::find(spec.boundary_names.begin(), spec.boundary_names.end(), n);
+      if (it == spec.boundary_names.end()) sm.fail(key, "no boundary named '" + n + "'");
+      return static_cast<std::size_t>(it - spec.boundary_names.begin());
+    };
+    spec.specimen.given = true;
+    spec.specimen.bottom = index_of("bottom");
+    spec.specimen.top = index_of("top");
+    spec.specimen.lateral = index_of("lateral");
+    resolved["specimen"] = sm.resolved();
+  }
 
   // Protocol stages.
   const YAML::Node pl = top.node("protocol");
@@ -382,6 +410,30 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     Params stop = validate(st.params.node("stop"), stop_spec(), fname, ctx + ".stop");
     st.max_time = stop.quantity("time");
     st.max_steps = static_cast<std::uint64_t>(stop.integer("steps"));
+    st.stop_axial_strain = stop.quantity("axial_strain");
+    st.friction = st.params.quantity("friction");
+    st.local_damping = st.params.quantity("local_damping");
+    if (st.local_damping >= 1) st.params.fail("local_damping", "local damping must be below 1");
+    st.axial_strain_rate = st.params.quantity("axial_strain_rate");
+    st.inertial_number = st.params.quantity("inertial_number");
+    if (st.axial_strain_rate != 0 && st.inertial_number != 0)
+      st.params.fail("inertial_number", "give axial_strain_rate or inertial_number, not both");
+    if (st.params.given("grow")) {
+      static const std::vector<ParamSpec> grow_spec = [] {
+        std::vector<ParamSpec> v = {quantity("void_ratio", "", std::nullopt, "target void ratio of the specimen"),
+                                    integer("steps", "20000", "steps over which the radii grow")};
+        v[0].min = 0.01; v[1].min = 1;
+        return v;
+      }();
+      Params gp = validate(st.params.node("grow"), grow_spec, fname, ctx + ".grow");
+      st.grow_void_ratio = gp.quantity("void_ratio");
+      st.grow_steps = static_cast<std::uint64_t>(gp.integer("steps"));
+      rs["grow"] = gp.resolved();
+    }
+    if ((st.grow_void_ratio > 0 || st.stop_axial_strain > 0 || st.axial_strain_rate != 0 || st.inertial_number > 0) &&
+        !top.given("specimen"))
+      throw ConfigError(st.params.map_location(), ctx + " grows, shears or stops on strain: the run needs a "
+                                                  "`specimen: {bottom, top, lateral}` section");
     if (st.max_time == 0 && st.max_steps == 0)
       throw ConfigError(stop.map_location(), ctx + ".stop needs a `time` or `steps` limit (settled alone could run "
                                                    "forever)");
@@ -391,8 +443,9 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
       st.settle_ke = se.quantity("kinetic_energy");
       st.settle_unbalanced = se.quantity("unbalanced_force");
       st.settle_after = se.quantity("after");
-      if (st.settle_ke == 0 && st.settle_unbalanced == 0)
-        throw ConfigError(se.map_location(), "settled needs kinetic_energy and/or unbalanced_force");
+      st.settle_stress = se.quantity("stress");
+      if (st.settle_ke == 0 && st.settle_unbalanced == 0 && st.settle_stress == 0)
+        throw ConfigError(se.map_location(), "settled needs kinetic_energy, unbalanced_force and/or stress");
       rstop["settled"] = se.resolved();
     }
     rs["stop"] = rstop;
@@ -475,6 +528,7 @@ std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry
     gs.density = spec.kernel.material.density;
     gs.seed = spec.seed;
     gs.attempts = g["attempts"].as<int>();
+    gs.scale = g["scale"].as<double>();
     try {
       generate_particles(gs, p);
     } catch (const std::exception& e) {

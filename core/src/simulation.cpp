@@ -18,6 +18,11 @@ void Simulation::set_material(const Material& m) {
   dt_radius_ = -1;  // re-derive the step
 }
 
+void Simulation::set_friction(double mu) {
+  settings_.material.friction = mu;
+  law_.friction = mu;
+}
+
 void Simulation::set_fixed_dt(double dt) {
   settings_.dt_fixed = dt;
   dt_radius_ = -1;
@@ -212,11 +217,13 @@ void Simulation::pair_forces() {
   const std::size_t np = neighbors.size();
   pair_fn_.resize(np);
   pair_ft_.resize(np);
+  const bool store = kParallel || record_pair_forces_;
+  if (store) pair_f_.resize(np);
   if constexpr (kParallel) {
-    pair_f_.resize(np);
     pair_ti_.resize(np);
     pair_tj_.resize(np);
   }
+  pair_forces_valid_ = store;
   const Index* pi = neighbors.pi.data();
   const Index* pj = neighbors.pj.data();
   Vec3* shear = neighbors.shear.data();
@@ -267,6 +274,7 @@ void Simulation::pair_forces() {
       pti[k] = res.torque_i;
       ptj[k] = res.torque_j;
     } else {
+      if (store) pf[k] = res.force;
       f[i] += res.force;
       f[j] -= res.force;
       t[i] += res.torque_i;

@@ -38,6 +38,7 @@ struct GenerateSpec {
   double density = 2790;
   std::uint64_t seed = 1;
   int attempts = 200;  // placement tries per particle before giving up
+  double scale = 1;    // diameters are placed at this fraction of the drawn size
 };
 
 // Appends `count` non-overlapping spheres (largest first) to p; throws

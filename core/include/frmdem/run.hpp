@@ -5,6 +5,7 @@
 #include <frmdem/config.hpp>
 #include <frmdem/registry.hpp>
 #include <frmdem/simulation.hpp>
+#include <frmdem/specimen.hpp>
 
 #include <filesystem>
 #include <memory>
@@ -32,7 +33,17 @@ struct StageSpec {
   double vtk_every = 0;            // s between VTK frames; 0: at stage end only
   bool has_gravity = false;        // the stage sets its own gravity
   Vec3 gravity = Vec3::Zero();
+  double friction = -1;            // particle friction during the stage; < 0: the material's
+  double local_damping = -1;       // local damping during the stage; < 0: the material's
+  double grow_void_ratio = 0;      // > 0: grow radii to this void ratio of the specimen (needs `specimen`)
+  std::uint64_t grow_steps = 0;    // steps over which to grow
+  double axial_strain_rate = 0;    // 1/s, top platen moves to compress the specimen at this rate
+  double inertial_number = 0;      // > 0: choose the rate from I = rate d50 sqrt(rho / sigma_3)
+  double stop_axial_strain = 0;    // > 0: stage ends at this axial strain
+  double settle_stress = 0;        // > 0: settled also needs every servo within this relative error
 };
+
+
 
 // Everything a run needs, validated. Building it loads the plugins.
 struct RunSpec {
@@ -46,6 +57,7 @@ struct RunSpec {
   std::vector<std::string> boundary_names, boundary_types;
   std::vector<config::Params> boundary_params;
   std::vector<StageSpec> stages;
+  SpecimenSpec specimen;
   config::Params output;
   YAML::Node resolved;  // config.resolved.yaml
 };

@@ -88,6 +88,15 @@ class Simulation {
   // Per-pair force magnitudes of the last force pass (0 if not touching).
   const std::vector<double>& pair_fn() const { return pair_fn_; }
   const std::vector<double>& pair_ft() const { return pair_ft_; }
+  // Force vectors on pi of each touching pair (stale for pairs not touching).
+  // Kept only when asked for (fabric measurements), so the single-thread path
+  // does not write them every step.
+  void record_pair_forces(bool on) { record_pair_forces_ = on; }
+  bool pair_forces_recorded() const { return pair_forces_valid_; }
+  const std::vector<Vec3>& pair_force() const { return pair_f_; }
+  // Temporarily changes the particle friction (generation at reduced friction).
+  void set_friction(double mu);
+  void set_local_damping(double alpha) { settings_.material.local_damping = alpha; }
 
  private:
   struct BoundarySlot {
@@ -117,6 +126,7 @@ class Simulation {
   std::uint64_t step_ = 0;
   bool dirty_ = true;         // particles added/removed since the last build
   bool initialised_ = false;
+  bool record_pair_forces_ = false, pair_forces_valid_ = false;
   std::uint64_t rebuilds_since_sort_ = 0;
   // Per-pair results (threaded path) and magnitudes (both paths).
   std::vector<Vec3> pair_f_, pair_ti_, pair_tj_;

@@ -1,5 +1,7 @@
 // A rigid plane (optionally a disc): fixed, moving at a prescribed velocity,
 // or servo-controlled to a target normal stress.
+#include "../common/servo.hpp"
+
 #include <frmdem/plugin/plugin.hpp>
 
 #include <algorithm>
@@ -47,6 +49,9 @@ class Platen final : public Boundary {
     speed_ = c.quantity("velocity");
     target_ = c.quantity("stress");
     gain_ = c.quantity("gain");
+    factor_ = c.quantity("servo_factor");
+    integral_ = c.quantity("servo_integral");
+    servo_.reset();
     max_speed_ = c.quantity("max_velocity");
     if (mode_ == "servo" && target_ <= 0) c.fail("stress", "a servo-controlled platen needs a positive target stress");
   }
@@ -57,7 +62,8 @@ class Platen final : public Boundary {
     } else if (mode_ == "velocity") {
       velocity_n_ = speed_;
     } else {  // servo: move into the specimen while the stress is below the target
-      velocity_n_ = std::clamp(gain_ * (target_ - stress()), -max_speed_, max_speed_);
+      velocity_n_ = servo_.speed(target_ - stress(), gain_, factor_, integral_, loaded_area(), stiffness_, s.dt,
+                                            max_speed_);
     }
     point_ += s.dt * velocity_n_ * normal_;
   }
@@ -80,6 +86,7 @@ class Platen final : public Boundary {
     for (const auto& fk : c.force) f -= fk;
     force_ = f;
     contacts_ = c.size();
+    stiffness_ = boundaries::contact_stiffness(c);
   }
 
   double loaded_area() const {
@@ -152,7 +159,8 @@ class Platen final : public Boundary {
   std::string area_from_;
   config::Location area_from_where_;
   std::string mode_ = "fixed";
-  double speed_ = 0, target_ = 0, gain_ = 0, max_speed_ = 0;
+  boundaries::Servo servo_;
+  double speed_ = 0, target_ = 0, gain_ = 0, factor_ = 0.1, integral_ = 0, max_speed_ = 0, stiffness_ = 0;
   double velocity_n_ = 0;
   Vec3 force_ = Vec3::Zero();
   std::size_t contacts_ = 0;
@@ -179,9 +187,14 @@ PluginInfo info() {
       choice("mode", {"fixed", "velocity", "servo"}, "fixed", "how the platen moves in this stage"),
       quantity("velocity", "m/s", "0", "speed along the normal (positive: towards the particles), mode velocity"),
       quantity("stress", "Pa", "0", "target normal stress, mode servo"),
-      quantity("gain", "m/(s*Pa)", "1e-6", "servo gain: speed per unit stress error"),
+      quantity("gain", "m/(s*Pa)", "0", "servo gain: speed per unit stress error (0: automatic from the contact stiffness)"),
+      quantity("servo_factor", "", "0.1", "automatic servo: fraction of the needed correction made per step"),
+      quantity("servo_integral", "", "0.002", "integral action: fraction of the proportional speed accumulated per step"),
       quantity("max_velocity", "m/s", "0.05", "servo speed limit"),
   };
+  i.controls[3].min = 0;
+  i.controls[4].min = 0;
+  i.controls[4].max = 1;
   return i;
 }
 

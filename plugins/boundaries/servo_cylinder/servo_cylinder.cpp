@@ -1,6 +1,7 @@
 // A rigid cylinder whose radius is servo-controlled so that the radial stress
 // the particles exert on it equals a target (the confining pressure sigma_3).
 #include "../common/cylinder_wall.hpp"
+#include "../common/servo.hpp"
 
 #include <algorithm>
 
@@ -15,14 +16,25 @@ class ServoCylinder final : public boundaries::CylinderWall {
     mode_ = c.string("mode");
     target_ = c.quantity("stress");
     gain_ = c.quantity("gain");
+    factor_ = c.quantity("servo_factor");
+    integral_ = c.quantity("servo_integral");
+    servo_.reset();
     max_speed_ = c.quantity("max_velocity");
     if (mode_ == "servo" && target_ <= 0) c.fail("stress", "a servo-controlled cylinder needs a positive target stress");
   }
 
   void advance(const StepInfo& s) override {
     // Expand while the particles push harder than the target, contract while softer.
-    radial_speed_ = mode_ == "servo" ? std::clamp(gain_ * (radial_stress() - target_), -max_speed_, max_speed_) : 0.0;
+    radial_speed_ = mode_ == "servo" ? servo_.speed(radial_stress() - target_, gain_, factor_, integral_,
+                                                               2 * std::numbers::pi * radius_ * height(), stiffness_,
+                                                               s.dt, max_speed_)
+                                     : 0.0;
     radius_ += s.dt * radial_speed_;
+  }
+
+  void reactions(const WallContacts& c, const Particles& p) override {
+    CylinderWall::reactions(c, p);
+    stiffness_ = boundaries::contact_stiffness(c);
   }
 
   std::string mode() const override { return mode_; }
@@ -48,7 +60,8 @@ class ServoCylinder final : public boundaries::CylinderWall {
 
  private:
   std::string mode_ = "fixed";
-  double target_ = 0, gain_ = 0, max_speed_ = 0;
+  boundaries::Servo servo_;
+  double target_ = 0, gain_ = 0, factor_ = 0.1, integral_ = 0, max_speed_ = 0, stiffness_ = 0;
 };
 
 PluginInfo info() {
@@ -62,9 +75,14 @@ PluginInfo info() {
   i.controls = {
       choice("mode", {"fixed", "servo"}, "fixed", "radius held (fixed) or servo-controlled to `stress`"),
       quantity("stress", "Pa", "0", "target radial stress, mode servo"),
-      quantity("gain", "m/(s*Pa)", "1e-6", "servo gain: radial speed per unit stress error"),
+      quantity("gain", "m/(s*Pa)", "0", "servo gain: radial speed per unit stress error (0: automatic)"),
+      quantity("servo_factor", "", "0.1", "automatic servo: fraction of the needed correction made per step"),
+      quantity("servo_integral", "", "0.002", "integral action: fraction of the proportional speed accumulated per step"),
       quantity("max_velocity", "m/s", "0.05", "servo speed limit"),
   };
+  i.controls[2].min = 0;
+  i.controls[3].min = 0;
+  i.controls[3].max = 1;
   return i;
 }
 

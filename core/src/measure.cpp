@@ -1,0 +1,102 @@
+#include <frmdem/measure.hpp>
+
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace frmdem {
+
+ContactFabric contact_fabric(const Simulation& sim, double volume) {
+  ContactFabric out;
+  const Particles& p = sim.particles;
+  const NeighborList& nb = sim.neighbors;
+  const std::size_t n = p.size();
+  std::vector<std::uint32_t> count(n, 0);
+  Mat3 s = Mat3::Zero();
+  if (!sim.pair_forces_recorded() && sim.pair_contacts() > 0)
+    throw std::logic_error("contact_fabric needs the pair forces: call record_pair_forces(true) before the step");
+  const auto& pf = sim.pair_force();
+  for (std::size_t k = 0; k < nb.size(); ++k) {
+    if (!nb.touching[k]) continue;
+    const Index i = nb.pi[k], j = nb.pj[k];
+    // Both particles' terms together: -(x_j - x_i) (x) f_i with f_i the force on i.
+    const Vec3 l = p.pos[j] - p.pos[i];
+    s -= l * pf[k].transpose();
+    ++count[i];
+    ++count[j];
+    ++out.pair_contacts;
+  }
+  for (std::size_t b = 0; b < sim.boundary_count(); ++b) {
+    const WallContacts& wc = sim.wall_contacts(b);
+    for (std::size_t k = 0; k < wc.size(); ++k) {
+      const Index i = wc.particle[k];
+      // Contact point at the lever arm r - delta/2 towards the wall.
+      const Vec3 arm = -(p.radius[i] - 0.5 * wc.overlap[k]) * wc.normal[k];
+      s -= arm * wc.force[k].transpose();
+      ++out.wall_contacts;
+    }
+  }
+  out.stress = volume > 0 ? Mat3(0.5 * (s + s.transpose()) / volume) : Mat3::Zero();
+  std::size_t n0 = 0, n1 = 0;
+  for (auto c : count) {
+    n0 += c == 0;
+    n1 += c == 1;
+  }
+  out.rattlers = n0 + n1;
+  out.coordination = n ? 2.0 * out.pair_contacts / n : 0.0;
+  const double active = static_cast<double>(n) - n0 - n1;
+  out.mechanical_coordination = active > 0 ? (2.0 * out.pair_contacts - n1) / active : 0.0;
+  return out;
+}
+
+StressInvariants invariants(const Mat3& s) {
+  StressInvariants r;
+  Eigen::SelfAdjointEigenSolver<Mat3> es(s, Eigen::EigenvaluesOnly);
+  const Vec3 ev = es.eigenvalues();  // ascending
+  r.principal = Vec3(ev[2], ev[1], ev[0]);
+  r.p = s.trace() / 3;
+  const Mat3 dev = s - r.p * Mat3::Identity();
+  r.q = std::sqrt(1.5 * (dev.array() * dev.array()).sum());
+  return r;
+}
+
+double solid_volume(const Particles& p) {
+  double v = 0;
+  for (double r : p.radius) v += 4.0 / 3.0 * M_PI * r * r * r;
+  return v;
+}
+
+double mass_median_diameter(const Particles& p) {
+  if (p.empty()) return 0;
+  std::vector<Index> order(p.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](Index a, Index b) { return p.radius[a] < p.radius[b]; });
+  const double total = std::accumulate(p.mass.begin(), p.mass.end(), 0.0);
+  double acc = 0;
+  double prev_d = 2 * p.radius[order[0]], prev_f = 0;
+  for (Index i : order) {
+    acc += p.mass[i];
+    const double f = acc / total, d = 2 * p.radius[i];
+    if (f >= 0.5) return f == prev_f ? d : prev_d + (d - prev_d) * (0.5 - prev_f) / (f - prev_f);
+    prev_d = d;
+    prev_f = f;
+  }
+  return 2 * p.radius[order.back()];
+}
+
+std::vector<double> grading_passing(const Particles& p, const std::vector<double>& sizes) {
+  std::vector<double> out(sizes.size(), 0.0);
+  const double total = std::accumulate(p.mass.begin(), p.mass.end(), 0.0);
+  if (total <= 0) return out;
+  for (std::size_t k = 0; k < sizes.size(); ++k) {
+    double m = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (2 * p.radius[i] <= sizes[k]) m += p.mass[i];
+    out[k] = m / total;
+  }
+  return out;
+}
+
+}  // namespace frmdem
