@@ -125,7 +125,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"missing_value", "    stop: {time: 20 ms}\n", "\n",
                  "17:5: missing required key 'stop' in protocol[0]"},
         BadInput{"unknown_plugin", "type: cylinder", "type: cylindre",
-                 "15:24: unknown boundary plugin 'cylindre'; available: cylinder, platen"},
+                 "15:24: unknown boundary plugin 'cylindre'; available: cylinder, membrane, platen, servo_cylinder"},
         BadInput{"yaml_syntax", "  density: 2790 kg/m^3\n", "  density: [2790 kg/m^3\n",
                  "5:16: YAML syntax error"}),
     [](const auto& info) { return std::string(info.param.name); });
