@@ -32,8 +32,9 @@ ContactFabric contact_fabric(const Simulation& sim, double volume) {
     const WallContacts& wc = sim.wall_contacts(b);
     for (std::size_t k = 0; k < wc.size(); ++k) {
       const Index i = wc.particle[k];
-      // Contact point at the lever arm r - delta/2 towards the wall.
-      const Vec3 arm = -(p.radius[i] - 0.5 * wc.overlap[k]) * wc.normal[k];
+      // The contact point on the wall surface (r - delta from the centre): then
+      // the sum is exactly the boundaries' sum x_c (x) f in equilibrium.
+      const Vec3 arm = -(p.radius[i] - wc.overlap[k]) * wc.normal[k];
       s -= arm * wc.force[k].transpose();
       ++out.wall_contacts;
     }

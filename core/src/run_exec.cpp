@@ -203,12 +203,14 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   const bool quiet = options.quiet;
   // The writers are subscribers: the loop only says when output is due.
   std::string stage_name;
+  std::size_t stage_index = 0;
   std::vector<SpecimenRow>* shear_log = nullptr;  // rows of the current straining stage, for the summary
   std::vector<SpecimenRow> stage_rows;
   // A stage that ends on a due output would write the same state twice.
   std::uint64_t last_row = UINT64_MAX, last_frame = UINT64_MAX;
   sim->bus.subscribe<OutputDue>([&](const OutputDue& e) {
-    const std::uint64_t step = e.sim.step_count();
+    // Keyed by stage too: a stage's first row repeats the last state of the one before, with strains from zero.
+    const std::uint64_t step = e.sim.step_count() * 64 + stage_index % 64;
     if (e.what == "timeseries" && step != last_row) {
       if (spec.specimen.given) last_row_values = probe.measure(e.sim);
       out.row(e.sim, stage_name, spec.specimen.given ? &last_row_values : nullptr);
@@ -249,9 +251,11 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     for (const auto& [bi, ctl] : st.controls) sim->boundary(bi).control(ctl);
     sim->set_gravity(st.has_gravity ? st.gravity : spec.kernel.gravity);
     stage_name = st.name;
+    stage_index = si;
     sim->particles.pos0 = sim->particles.pos;  // VTK displacement counts from the start of the stage
     sim->set_friction(st.friction >= 0 ? st.friction : spec.kernel.material.friction);
     sim->set_local_damping(st.local_damping >= 0 ? st.local_damping : spec.kernel.material.local_damping);
+    sim->set_wall_friction(st.wall_friction);
     std::uint64_t grow_left = 0;
     double grow_target = 0;
     nlohmann::json stage_extra = nlohmann::json::object();

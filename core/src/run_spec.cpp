@@ -139,6 +139,7 @@ const std::vector<ParamSpec>& stage_spec() {
       node("gravity", false, "gravity during this stage, [x, y, z] in m/s^2 (default: the run's)"),
       quantity("friction", "", "-1", "particle friction during this stage (negative: the material's)"),
       quantity("local_damping", "", "-1", "local damping during this stage (negative: the material's)"),
+      quantity("wall_friction", "", "-1", "friction of every boundary during this stage (negative: each one's own)"),
       node("grow", false, "grow all radii to a void ratio of the specimen: {void_ratio, steps}"),
       quantity("axial_strain_rate", "1/s", "0", "the top platen compresses the specimen at this rate (shear)"),
       quantity("inertial_number", "", "0", "choose the axial strain rate from I = rate d50 sqrt(rho / sigma_3)"),
@@ -413,6 +414,7 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     st.stop_axial_strain = stop.quantity("axial_strain");
     st.friction = st.params.quantity("friction");
     st.local_damping = st.params.quantity("local_damping");
+    st.wall_friction = st.params.quantity("wall_friction");
     if (st.local_damping >= 1) st.params.fail("local_damping", "local damping must be below 1");
     st.axial_strain_rate = st.params.quantity("axial_strain_rate");
     st.inertial_number = st.params.quantity("inertial_number");

@@ -23,6 +23,10 @@ void Simulation::set_friction(double mu) {
   law_.friction = mu;
 }
 
+void Simulation::set_wall_friction(double mu) {
+  for (auto& b : boundaries_) b.law.friction = mu >= 0 ? mu : b.impl->friction();
+}
+
 void Simulation::set_fixed_dt(double dt) {
   settings_.dt_fixed = dt;
   dt_radius_ = -1;

@@ -35,6 +35,7 @@ struct StageSpec {
   Vec3 gravity = Vec3::Zero();
   double friction = -1;            // particle friction during the stage; < 0: the material's
   double local_damping = -1;       // local damping during the stage; < 0: the material's
+  double wall_friction = -1;       // friction of all boundary contacts; < 0: each boundary's own
   double grow_void_ratio = 0;      // > 0: grow radii to this void ratio of the specimen (needs `specimen`)
   std::uint64_t grow_steps = 0;    // steps over which to grow
   double axial_strain_rate = 0;    // 1/s, top platen moves to compress the specimen at this rate

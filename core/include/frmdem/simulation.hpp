@@ -97,6 +97,8 @@ class Simulation {
   // Temporarily changes the particle friction (generation at reduced friction).
   void set_friction(double mu);
   void set_local_damping(double alpha) { settings_.material.local_damping = alpha; }
+  // Friction of every boundary contact; a negative value restores each boundary's own.
+  void set_wall_friction(double mu);
 
  private:
   struct BoundarySlot {

@@ -76,7 +76,8 @@ double dist_to_segment_2d(double ax, double ay, double bx, double by) {
   const double ex = bx - ax, ey = by - ay;
   const double l2 = ex * ex + ey * ey;
   const double t = l2 > 0 ? std::clamp(-(ax * ex + ay * ey) / l2, 0.0, 1.0) : 0.0;
-  return std::hypot(ax + t * ex, ay + t * ey);
+  const double qx = ax + t * ex, qy = ay + t * ey;
+  return std::sqrt(qx * qx + qy * qy);
 }
 
 class Membrane final : public Boundary {
@@ -250,7 +251,8 @@ class Membrane final : public Boundary {
     s.contacts = contacts_;
     s.geometry = {{"radius", mean_radius_}, {"volume", volume_},        {"height", zt_ - zb_},
                   {"x", cx_},               {"y", cy_},                {"radial_force", radial_force_},
-                  {"pressure", p_applied_}, {"min_radius", min_radius_}, {"max_radius", max_radius_}};
+                  {"pressure", p_applied_}, {"min_radius", min_radius_}, {"max_radius", max_radius_},
+                  {"membrane_stress", membrane_stress_}};
     return s;
   }
 
@@ -409,6 +411,7 @@ class Membrane final : public Boundary {
     for (auto& f : f_) f.setZero();
     const double lam = k_ * nu_ / (1 - nu_ * nu_), mu2 = k_ / (1 + nu_);
     const double p3 = p_applied_ / 3;
+    double elastic_radial = 0;
     for (std::size_t t = 0; t < tri_.size(); ++t) {
       const auto& tr = tri_[t];
       const Vec3 x0 = x_[tr[0]];
@@ -422,10 +425,14 @@ class Membrane final : public Boundary {
       const Eigen::Matrix2d E = 0.5 * (F.transpose() * F - Eigen::Matrix2d::Identity());
       const Eigen::Matrix2d S = lam * E.trace() * Eigen::Matrix2d::Identity() + mu2 * E;
       const Mat32 H = -area0_[t] * (F * S) * dm_inv_[t].transpose();
+      // Radial pull of the tension on the corners (inward: squeezes the specimen).
+      elastic_radial += -(H.col(0) + H.col(1)).head<2>().dot(er_[tr[0]]) + H.col(0).head<2>().dot(er_[tr[1]]) +
+                        H.col(1).head<2>().dot(er_[tr[2]]);
       f_[tr[0]] += fp - H.col(0) - H.col(1);
       f_[tr[1]] += fp + H.col(0);
       f_[tr[2]] += fp + H.col(1);
     }
+    membrane_stress_ = area_p_ > 0 ? -elastic_radial / area_p_ : 0.0;
   }
 
   // Geometry derived from the node positions: radial directions, measurements
@@ -437,7 +444,7 @@ class Membrane final : public Boundary {
     double zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
     for (std::size_t a = 0; a < nn; ++a) {
       const double dx = x_[a].x() - cx_, dy = x_[a].y() - cy_;
-      const double r = std::hypot(dx, dy);
+      const double r = std::sqrt(dx * dx + dy * dy);
       er_[a] = r > 0 ? Eigen::Vector2d(dx / r, dy / r) : Eigen::Vector2d::Zero();
       th_[a] = std::atan2(dy, dx);
       rsum += r;
@@ -596,7 +603,7 @@ class Membrane final : public Boundary {
   std::vector<Vec3> cw_;
   // Measurements.
   double zb_ = 0, zt_ = 0, mean_radius_ = 0, min_radius_ = 0, max_radius_ = 0, volume_ = 0, area_p_ = 0;
-  double radial_force_ = 0;
+  double radial_force_ = 0, membrane_stress_ = 0;
   Vec3 force_ = Vec3::Zero();
   std::size_t contacts_ = 0;
 };
