@@ -34,7 +34,10 @@ specimen: {bottom: bottom, top: top, lateral: wall}
 protocol:
   - name: generate                 # grow the radii to the target void ratio, walls fixed
     friction: 0.1
+    wall_friction: 0               # no friction locked into the walls while the grains grow
     local_damping: 0.3
+    boundaries:
+      wall: {mode: fixed}
     grow: {void_ratio: 0.63, steps: 15000}
     stop: {steps: 40000, settled: {kinetic_energy: 1e-11 J, after: 0 s}}
     output: {every: 2 ms}

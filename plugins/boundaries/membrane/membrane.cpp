@@ -126,8 +126,11 @@ class Membrane final : public Boundary {
   }
 
   void control(const Params& c) override {
-    const std::string mode = c.string("mode");
-    const double target = c.quantity("pressure");
+    // "servo" and `stress` are the servo boundaries' words: a membrane holds its
+    // pressure by construction, so swapping the plugin type is the only change.
+    const std::string mode = c.string("mode") == "servo" ? std::string("pressure") : c.string("mode");
+    if (c.given("stress") && c.given("pressure")) c.fail("stress", "give pressure or stress, not both");
+    const double target = c.given("stress") ? c.quantity("stress") : c.quantity("pressure");
     // The stress-free shape is the one the membrane has when it is released
     // from a mould (fixed -> pressure): it is fitted onto the prepared specimen.
     if (mode == "pressure" && mode_ == "fixed" && !x_.empty()) {
@@ -633,10 +636,11 @@ PluginInfo info() {
   i.params[6].max = 0.5;
   i.params[8].min = 0;
   i.controls = {
-      choice("mode", {"fixed", "pressure"}, "pressure",
-             "fixed: a rigid mould stretching with the platens; pressure: flexible, loaded by `pressure`"),
+      choice("mode", {"fixed", "pressure", "servo"}, "pressure",
+             "fixed: a rigid mould stretching with the platens; pressure (or servo): flexible, loaded by `pressure`"),
       quantity("pressure", "Pa", "0", "confining pressure pushing the membrane inwards (negative: outwards)"),
       quantity("ramp", "s", "0", "time over which the applied pressure moves from its last value to `pressure`"),
+      quantity("stress", "Pa", "0", "the same as `pressure` (the servo boundaries' name for it)"),
   };
   i.controls[2].min = 0;
   return i;
