@@ -177,6 +177,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   // Everything that can fail on input fails before the folder is touched.
   std::unique_ptr<Simulation> sim = build_simulation(spec, registry);
   if (options.threads > 0) sim->set_threads(options.threads);
+  sim->set_max_overlap(spec.output.quantity("max_overlap"));
   sim->init();  // boundaries check their references here, before anything is written
   const fs::path dir = options.out_dir.empty() ? fs::path("runs") / spec.file.stem() : options.out_dir;
   const bool vtk = spec.output.boolean("vtk");

@@ -193,8 +193,9 @@ const std::vector<ParamSpec>& output_spec() {
         boolean("vtk", "true", "write VTK particle and wall files with .pvd series"),
         quantity("progress_every", "s", "2 s", "wall-clock seconds between progress lines"),
         integer("health_every", "100", "steps between checks for NaN, escaped particles and absurd overlaps"),
+        quantity("max_overlap", "", "0.5", "overlap, as a fraction of the smaller radius, that stops the run"),
     };
-    v[1].min = 0; v[2].min = 1;
+    v[1].min = 0; v[2].min = 1; v[3].min = 0.01; v[3].max = 1;
     return v;
   }();
   return s;

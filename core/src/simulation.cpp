@@ -463,7 +463,7 @@ std::optional<Blowup> Simulation::check_health() const {
                                 lo.z(), hi.z())};
   }
   const double ov = max_overlap_ratio();
-  if (ov > 0.5)
+  if (ov > settings_.max_overlap)
     return Blowup{fmt::format("a contact overlaps by {:.0f} % of the smaller radius: the time step ({:.3g} s) is "
                               "too large for the loading, or a boundary moves too fast",
                               100 * ov, dt_)};

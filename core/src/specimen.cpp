@@ -34,7 +34,9 @@ SpecimenRow SpecimenProbe::measure(const Simulation& sim) const {
   const double vs = solid_volume(sim.particles);
   r.void_ratio = vs > 0 ? g.volume / vs - 1 : 0.0;
   const BoundaryState top = sim.boundary(spec_.top).state(), bottom = sim.boundary(spec_.bottom).state();
-  r.sigma_1 = 0.5 * (top.stress + bottom.stress);
+  // The loading platen's stress, as a load cell on the ram measures it; with
+  // wall friction the bottom platen carries less (Janssen), see bottom_stress.
+  r.sigma_1 = top.stress;
   r.sigma_3 = sim.boundary(spec_.lateral).state().stress;
   r.stress_ratio = r.sigma_3 != 0 ? (r.sigma_1 - r.sigma_3) / r.sigma_3 : 0.0;
   r.p_boundary = (r.sigma_1 + 2 * r.sigma_3) / 3;

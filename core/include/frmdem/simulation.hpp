@@ -24,6 +24,8 @@ struct KernelSettings {
   int sort_every = 50;     // re-sort particles for locality every this many rebuilds (0: never)
   // Particles outside this box stop the run with a diagnosis (default: unbounded).
   Vec3 domain_lo = Vec3::Constant(-1e300), domain_hi = Vec3::Constant(1e300);
+  // A contact overlapping more than this fraction of the smaller radius stops the run.
+  double max_overlap = 0.5;
 };
 
 // What went wrong when the state stopped making sense.
@@ -45,6 +47,7 @@ class Simulation {
   void set_material(const Material& m);
   void set_fixed_dt(double dt);
   void set_domain(const Vec3& lo, const Vec3& hi) { settings_.domain_lo = lo; settings_.domain_hi = hi; }
+  void set_max_overlap(double f) { settings_.max_overlap = f; }
 
   // Boundaries are evaluated in the order they were added.
   void add_boundary(const std::string& name, std::shared_ptr<Boundary> b);
