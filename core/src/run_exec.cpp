@@ -369,7 +369,18 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
         }
         if (--grow_left == 0) stage_extra["void_ratio_grown"] = probe.void_ratio(*sim);
       }
-      sim->step();
+      try {
+        sim->step();
+      } catch (const std::exception& e) {
+        // A state the kernel cannot go on from (non-finite positions reach the
+        // neighbour search before the next health check): a blow-up, diagnosed.
+        auto bad = sim->check_health();
+        reason = "numerical blow-up";
+        status = "blowup";
+        message = bad ? bad->what + " (" + e.what() + ")" : e.what();
+        exit_code = 3;
+        break;
+      }
       particle_steps += static_cast<double>(sim->particles.size());
       const auto now = Clock::now();
       if (!quiet && std::chrono::duration<double>(now - last_progress).count() >= progress_every) {

@@ -16,6 +16,7 @@ void Simulation::set_material(const Material& m) {
   law_ = ContactConstants::from(m, m.friction);
   for (auto& b : boundaries_) b.law = ContactConstants::from(m, b.impl->friction());
   dt_radius_ = -1;  // re-derive the step
+  dt_particles_ = 0;
 }
 
 void Simulation::set_friction(double mu) {
@@ -30,6 +31,7 @@ void Simulation::set_wall_friction(double mu) {
 void Simulation::set_fixed_dt(double dt) {
   settings_.dt_fixed = dt;
   dt_radius_ = -1;
+  dt_particles_ = 0;
 }
 
 void Simulation::add_boundary(const std::string& name, std::shared_ptr<Boundary> b) {
@@ -84,15 +86,19 @@ void Simulation::particles_changed() {
 
 void Simulation::update_dt() {
   const double rmin = particles.empty() ? 0.0 : particles.min_radius();
-  if (rmin == dt_radius_ && dt_ > 0) return;
-  dt_radius_ = rmin;
-  if (settings_.dt_fixed > 0) {
-    dt_ = settings_.dt_fixed;
-  } else {
-    if (!(rmin > 0)) throw std::runtime_error("cannot set a time step: no particles");
-    const Material& m = settings_.material;
-    dt_ = settings_.dt_safety * rayleigh_dt(rmin, m.density, m.shear_modulus, m.poisson);
+  if (rmin != dt_radius_ || !(dt_particles_ > 0)) {
+    dt_radius_ = rmin;
+    if (settings_.dt_fixed > 0) {
+      dt_particles_ = settings_.dt_fixed;
+    } else {
+      if (!(rmin > 0)) throw std::runtime_error("cannot set a time step: no particles");
+      const Material& m = settings_.material;
+      dt_particles_ = settings_.dt_safety * rayleigh_dt(rmin, m.density, m.shear_modulus, m.poisson);
+    }
   }
+  // Boundaries with dynamics of their own (a membrane) may change their limit
+  // with their mode: asked every step, one call each.
+  dt_ = dt_particles_;
   for (const auto& b : boundaries_) dt_ = std::min(dt_, b.impl->stable_dt());
 }
 

@@ -127,7 +127,7 @@ class Simulation {
   KernelSettings settings_;
   ContactConstants law_;
   std::vector<BoundarySlot> boundaries_;
-  double time_ = 0, dt_ = 0, dt_radius_ = -1;
+  double time_ = 0, dt_ = 0, dt_radius_ = -1, dt_particles_ = 0;
   std::uint64_t step_ = 0;
   bool dirty_ = true;         // particles added/removed since the last build
   bool initialised_ = false;

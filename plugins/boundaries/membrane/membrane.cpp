@@ -126,9 +126,13 @@ class Membrane final : public Boundary {
   }
 
   void control(const Params& c) override {
-    // "servo" and `stress` are the servo boundaries' words: a membrane holds its
-    // pressure by construction, so swapping the plugin type is the only change.
-    const std::string mode = c.string("mode") == "servo" ? std::string("pressure") : c.string("mode");
+    // "servo" and `stress` are the servo boundaries' words, so swapping the plugin
+    // type is the only change: in mode servo the applied pressure is regulated
+    // so that the radial stress the particles feel (pressure plus the
+    // membrane's own tension) equals the target, as sigma_3 of a servo cylinder.
+    servo_ = c.string("mode") == "servo";
+    servo_integral_ = c.quantity("servo_integral");
+    const std::string mode = servo_ ? std::string("pressure") : c.string("mode");
     if (c.given("stress") && c.given("pressure")) c.fail("stress", "give pressure or stress, not both");
     const double target = c.given("stress") ? c.quantity("stress") : c.quantity("pressure");
     // The stress-free shape is the one the membrane has when it is released
@@ -144,7 +148,9 @@ class Membrane final : public Boundary {
     p_target_ = mode_ == "pressure" ? target : 0.0;
     ramp_ = c.quantity("ramp");
     ramp_t_ = 0;
-    if (ramp_ <= 0) p_applied_ = p_target_;
+    // In servo mode the integral control raises the pressure from where it was:
+    // a mould released at once under the full pressure would punch through the grains.
+    if (ramp_ <= 0 && !servo_) p_applied_ = p_target_;
   }
 
   void advance(const StepInfo& s) override {
@@ -153,6 +159,9 @@ class Membrane final : public Boundary {
     if (ramp_ > 0 && ramp_t_ < ramp_) {
       ramp_t_ += dt;
       p_applied_ = p_from_ + (p_target_ - p_from_) * std::min(1.0, ramp_t_ / ramp_);
+    } else if (servo_ && mode_ == "pressure" && contacts_ > 0 && area_p_ > 0) {
+      // Integral control on the measured radial contact stress.
+      p_applied_ = std::max(0.0, p_applied_ + servo_integral_ * (p_target_ - radial_force_ / area_p_));
     }
     const std::size_t nn = x_.size(), top0 = nn - nseg_;
     if (mode_ == "fixed") {
@@ -581,6 +590,8 @@ class Membrane final : public Boundary {
   // Control.
   std::string mode_ = "fixed";
   double p_applied_ = 0, p_from_ = 0, p_target_ = 0, ramp_ = 0, ramp_t_ = 0;
+  bool servo_ = false;
+  double servo_integral_ = 0.002;
   // Nodes.
   std::vector<Vec3> x_, v_, f_, fc_, x_ref_;
   std::vector<double> mass_, frac_, th_;
@@ -641,6 +652,7 @@ PluginInfo info() {
       quantity("pressure", "Pa", "0", "confining pressure pushing the membrane inwards (negative: outwards)"),
       quantity("ramp", "s", "0", "time over which the applied pressure moves from its last value to `pressure`"),
       quantity("stress", "Pa", "0", "the same as `pressure` (the servo boundaries' name for it)"),
+      quantity("servo_integral", "", "0.002", "mode servo: fraction of the stress error added to the pressure per step"),
   };
   i.controls[2].min = 0;
   return i;
