@@ -367,7 +367,17 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
           pp.radius[i] *= f;
           pp.update_mass(static_cast<Index>(i));
         }
-        if (--grow_left == 0) stage_extra["void_ratio_grown"] = probe.void_ratio(*sim);
+        if (--grow_left == 0) {
+          stage_extra["void_ratio_grown"] = probe.void_ratio(*sim);
+          // The grading achieved, by mass, at the sieve sizes the file asked for.
+          const YAML::Node gen = spec.resolved["particles"]["generate"];
+          if (gen) {
+            const auto sizes = gen["grading"]["sizes"].as<std::vector<double>>();
+            stage_extra["grading"] = {{"sizes", sizes},
+                                      {"passing_requested", gen["grading"]["passing"].as<std::vector<double>>()},
+                                      {"passing_achieved", grading_passing(sim->particles, sizes)}};
+          }
+        }
       }
       try {
         sim->step();
@@ -478,6 +488,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       const auto& x = stg["specimen"];
       if (x.contains("void_ratio_grown") && !sp.contains("initial_void_ratio")) {
         sp["initial_void_ratio"] = x["void_ratio_grown"];
+        if (x.contains("grading")) sp["grading"] = x["grading"];
         sp["generation_stage"] = stg["name"];
       }
       if (x.contains("peak_q")) {

@@ -69,6 +69,8 @@ protocol:
     friction: 0.1
     wall_friction: 0
     local_damping: 0.3
+    boundaries:
+      wall: {mode: fixed}
     grow: {void_ratio: 0.63, steps: 8000}
     stop: {steps: 15000}
     output: {every: 2 ms}
@@ -94,21 +96,34 @@ struct SmallRun {
   nlohmann::json summary;
 };
 
-const SmallRun& small_run() {
-  static SmallRun run = [] {
+SmallRun run_small(const std::string& yaml, const std::string& tag) {
     SmallRun r;
-    r.dir = fs::temp_directory_path() / ("frmdem_triaxial_" + std::to_string(getpid()));
+    r.dir = fs::temp_directory_path() / ("frmdem_triaxial_" + tag + std::to_string(getpid()));
     fs::remove_all(r.dir);
     fs::create_directories(r.dir);
-    std::ofstream(r.dir / "t.yaml") << kSmallTriaxial;
+    std::ofstream(r.dir / "t.yaml") << yaml;
     const std::string cmd = "cd '" + r.dir.string() + "' && '" FRMDEM_BINARY_DIR
                             "/bin/frmdem' run t.yaml --out out --quiet --threads 1 > log 2>&1";
     if (std::system(cmd.c_str()) != 0) throw std::runtime_error("small triaxial run failed, see " + r.dir.string());
     r.rows = read_csv(r.dir / "out" / "timeseries.csv");
     r.summary = nlohmann::json::parse(std::ifstream(r.dir / "out" / "summary.json"));
     return r;
-  }();
+}
+
+const SmallRun& small_run() {
+  static SmallRun run = run_small(kSmallTriaxial, "cyl");
   return run;
+}
+
+double worst_sigma3_error(const SmallRun& r, double target, std::size_t& rows) {
+  double worst = 0;
+  rows = 0;
+  for (const auto& row : r.rows) {
+    if (row.at("stage") != "shear" || num(row, "axial_strain") < 0.002) continue;  // after the start-up transient
+    worst = std::max(worst, std::abs(num(row, "sigma_3") / target - 1));
+    ++rows;
+  }
+  return worst;
 }
 
 }  // namespace
@@ -117,17 +132,18 @@ TEST(Triaxial, GenerationReachesTheTargetVoidRatio) {
   const auto& r = small_run();
   EXPECT_NEAR(r.summary["specimen"]["initial_void_ratio"].get<double>(), 0.63, 0.005);
   EXPECT_EQ(r.summary["stages"][1]["end_reason"], "settled") << "consolidation never held its stresses";
+  // The grading by mass: 400 spheres drawn at random, grown by (443/400)^(1/3) = 1.035 to reach e = 0.63
+  // in this volume, so the curve moves by a few percent passing.
+  const auto& g = r.summary["specimen"]["grading"];
+  ASSERT_EQ(g["passing_achieved"].size(), 5u);
+  for (std::size_t k = 0; k < 5; ++k)
+    EXPECT_NEAR(g["passing_achieved"][k].get<double>(), g["passing_requested"][k].get<double>(), 0.08) << k;
 }
 
 TEST(Triaxial, ServoCylinderHoldsSigma3WithinOnePercentThroughTheShear) {
   const auto& r = small_run();
   std::size_t n = 0;
-  double worst = 0;
-  for (const auto& row : r.rows) {
-    if (row.at("stage") != "shear" || num(row, "axial_strain") < 0.002) continue;  // after the start-up transient
-    worst = std::max(worst, std::abs(num(row, "sigma_3") / 2e5 - 1));
-    ++n;
-  }
+  const double worst = worst_sigma3_error(r, 2e5, n);
   std::printf("[ measured ] servo_cylinder: largest sigma_3 error through the shear %.3f %% over %zu rows\n",
               100 * worst, n);
   EXPECT_GT(n, 100u);
