@@ -176,7 +176,11 @@ class Membrane final : public Boundary {
       const double c = 2 * zeta_ * breathing_omega();
       for (std::size_t a = 0; a < nn; ++a) {
         const Vec3 fa = f_[a] + fc_[a];
-        v_[a] = (v_[a] + (dt / mass_[a]) * fa) / (1 + c * dt);
+        // The nodes are far lighter than the grains they touch, and their contact
+        // forces lag a step: mass scaling keeps k_contact dt^2 / m at 1/4 or
+        // below (the membrane's own inertia does not matter quasi-statically).
+        const double m = std::max(mass_[a], 4 * kc_[a] * dt * dt);
+        v_[a] = (v_[a] + (dt / m) * fa) / (1 + c * dt);
         if (a < static_cast<std::size_t>(nseg_) || a >= top0) {
           const double z = a < static_cast<std::size_t>(nseg_) ? zb : zt;
           v_[a].z() = dt > 0 ? (z - x_[a].z()) / dt : 0.0;
@@ -234,6 +238,7 @@ class Membrane final : public Boundary {
 
   void reactions(const WallContacts& c, const Particles&) override {
     for (auto& f : fc_) f.setZero();
+    for (auto& k : kc_) k = 0;
     Vec3 total = Vec3::Zero();
     double radial = 0;
     for (std::size_t k = first_contact_; k < c.size(); ++k) {
@@ -244,6 +249,9 @@ class Membrane final : public Boundary {
       for (int a = 0; a < 3; ++a) {
         const Vec3 fa = cw_[m][a] * fm;
         fc_[tri[a]] += fa;
+        // Contact stiffness passed to the node, dF/d(delta) = 3/2 F_n / delta (Hertz).
+        const double fn = c.force[k].dot(c.normal[k]);
+        if (fn > 0 && c.overlap[k] > 0) kc_[tri[a]] += cw_[m][a] * 1.5 * fn / c.overlap[k];
         radial += fa.head<2>().dot(er_[tri[a]]);  // outward radial push, at the node it is passed to
       }
     }
@@ -381,6 +389,7 @@ class Membrane final : public Boundary {
     v_.assign(nn, Vec3::Zero());
     f_.assign(nn, Vec3::Zero());
     fc_.assign(nn, Vec3::Zero());
+    kc_.assign(nn, 0.0);
     er_.assign(nn, Eigen::Vector2d::Zero());
     x_ref_ = x_;
     take_fractions();
@@ -594,6 +603,7 @@ class Membrane final : public Boundary {
   double servo_integral_ = 0.002;
   // Nodes.
   std::vector<Vec3> x_, v_, f_, fc_, x_ref_;
+  std::vector<double> kc_;  // contact stiffness on each node, from the last reactions
   std::vector<double> mass_, frac_, th_;
   std::vector<Eigen::Vector2d> er_;
   // Triangles.
