@@ -1,9 +1,12 @@
 // The servo both servo-controlled boundaries share.
 #pragma once
+#include <frmdem/config.hpp>
 #include <frmdem/plugin/boundary.hpp>
 
 #include <algorithm>
 #include <limits>
+#include <string>
+#include <vector>
 
 namespace frmdem::boundaries {
 
@@ -38,20 +41,50 @@ inline double servo_speed(double error, double gain, double factor, double area,
 
 // Proportional servo plus an integral term, so that a boundary that has to
 // keep moving (the lateral wall of a dilating specimen) holds the target with
-// no steady lag: each step the integral takes `integral` of the proportional speed.
+// no steady lag: each step the integral takes `integral` of the proportional
+// speed. Reads and declares its own stage settings.
 class Servo {
  public:
-  double speed(double error, double gain, double factor, double integral, double area, double stiffness, double dt,
-               double max_speed) {
-    const double p = servo_speed(error, gain, factor, area, stiffness, dt, max_speed);
-    if (stiffness > 0 || gain > 0) memory_ = std::clamp(memory_ + integral * p, -max_speed, max_speed);
-    return std::clamp(p + memory_, -max_speed, max_speed);
+  // The stage settings every servo-controlled boundary takes (after its `mode`).
+  static std::vector<config::ParamSpec> controls(const std::string& what) {
+    using namespace config;
+    std::vector<ParamSpec> v = {
+        quantity("stress", "Pa", "0", "target " + what + " stress, mode servo"),
+        quantity("gain", "m/(s*Pa)", "0", "servo gain: speed per unit stress error (0: automatic from the contact stiffness)"),
+        quantity("servo_factor", "", "0.1", "automatic servo: fraction of the needed correction made per step"),
+        quantity("servo_integral", "", "0.002", "integral action: fraction of the proportional speed accumulated per step"),
+        quantity("max_velocity", "m/s", "0.05", "servo speed limit"),
+    };
+    v[1].min = 0;
+    v[2].min = 0;
+    v[2].max = 1;
+    v[3].min = 0;
+    v[4].min = 0;
+    return v;
   }
-  void reset() { memory_ = 0; }
-  double memory() const { return memory_; }
-  void set_memory(double m) { memory_ = m; }
+
+  // Reads a stage's settings; `on` says whether the boundary is servo-controlled now.
+  void configure(const config::Params& c, bool on, const std::string& who) {
+    target_ = c.quantity("stress");
+    gain_ = c.quantity("gain");
+    factor_ = c.quantity("servo_factor");
+    integral_ = c.quantity("servo_integral");
+    max_speed_ = c.quantity("max_velocity");
+    memory_ = 0;
+    if (on && target_ <= 0) c.fail("stress", "a servo-controlled " + who + " needs a positive target stress");
+  }
+
+  double target() const { return target_; }
+
+  // Speed for a stress error (signed so that a positive speed raises the stress).
+  double speed(double error, double area, double stiffness, double dt) {
+    const double p = servo_speed(error, gain_, factor_, area, stiffness, dt, max_speed_);
+    if (stiffness > 0 || gain_ > 0) memory_ = std::clamp(memory_ + integral_ * p, -max_speed_, max_speed_);
+    return std::clamp(p + memory_, -max_speed_, max_speed_);
+  }
 
  private:
+  double target_ = 0, gain_ = 0, factor_ = 0.1, integral_ = 0.002, max_speed_ = 0.05;
   double memory_ = 0;
 };
 

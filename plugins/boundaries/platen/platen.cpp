@@ -47,13 +47,7 @@ class Platen final : public Boundary {
   void control(const Params& c) override {
     mode_ = c.string("mode");
     speed_ = c.quantity("velocity");
-    target_ = c.quantity("stress");
-    gain_ = c.quantity("gain");
-    factor_ = c.quantity("servo_factor");
-    integral_ = c.quantity("servo_integral");
-    servo_.reset();
-    max_speed_ = c.quantity("max_velocity");
-    if (mode_ == "servo" && target_ <= 0) c.fail("stress", "a servo-controlled platen needs a positive target stress");
+    servo_.configure(c, mode_ == "servo", "platen");
   }
 
   void advance(const StepInfo& s) override {
@@ -62,8 +56,7 @@ class Platen final : public Boundary {
     } else if (mode_ == "velocity") {
       velocity_n_ = speed_;
     } else {  // servo: move into the specimen while the stress is below the target
-      velocity_n_ = servo_.speed(target_ - stress(), gain_, factor_, integral_, loaded_area(), stiffness_, s.dt,
-                                            max_speed_);
+      velocity_n_ = servo_.speed(servo_.target() - stress(), loaded_area(), stiffness_, s.dt);
     }
     point_ += s.dt * velocity_n_ * normal_;
   }
@@ -109,7 +102,7 @@ class Platen final : public Boundary {
     s.force = force_;
     s.area = loaded_area();
     s.stress = stress();
-    s.target_stress = mode_ == "servo" ? target_ : 0.0;
+    s.target_stress = mode_ == "servo" ? servo_.target() : 0.0;
     s.contacts = contacts_;
     s.geometry = {{"offset", (point_ - start_).dot(normal_)}, {"x", point_.x()}, {"y", point_.y()}, {"z", point_.z()}};
     return s;
@@ -160,7 +153,7 @@ class Platen final : public Boundary {
   config::Location area_from_where_;
   std::string mode_ = "fixed";
   boundaries::Servo servo_;
-  double speed_ = 0, target_ = 0, gain_ = 0, factor_ = 0.1, integral_ = 0, max_speed_ = 0, stiffness_ = 0;
+  double speed_ = 0, stiffness_ = 0;
   double velocity_n_ = 0;
   Vec3 force_ = Vec3::Zero();
   std::size_t contacts_ = 0;
@@ -186,15 +179,8 @@ PluginInfo info() {
   i.controls = {
       choice("mode", {"fixed", "velocity", "servo"}, "fixed", "how the platen moves in this stage"),
       quantity("velocity", "m/s", "0", "speed along the normal (positive: towards the particles), mode velocity"),
-      quantity("stress", "Pa", "0", "target normal stress, mode servo"),
-      quantity("gain", "m/(s*Pa)", "0", "servo gain: speed per unit stress error (0: automatic from the contact stiffness)"),
-      quantity("servo_factor", "", "0.1", "automatic servo: fraction of the needed correction made per step"),
-      quantity("servo_integral", "", "0.002", "integral action: fraction of the proportional speed accumulated per step"),
-      quantity("max_velocity", "m/s", "0.05", "servo speed limit"),
   };
-  i.controls[3].min = 0;
-  i.controls[4].min = 0;
-  i.controls[4].max = 1;
+  for (auto& c : boundaries::Servo::controls("normal")) i.controls.push_back(c);
   return i;
 }
 

@@ -14,20 +14,13 @@ class ServoCylinder final : public boundaries::CylinderWall {
 
   void control(const config::Params& c) override {
     mode_ = c.string("mode");
-    target_ = c.quantity("stress");
-    gain_ = c.quantity("gain");
-    factor_ = c.quantity("servo_factor");
-    integral_ = c.quantity("servo_integral");
-    servo_.reset();
-    max_speed_ = c.quantity("max_velocity");
-    if (mode_ == "servo" && target_ <= 0) c.fail("stress", "a servo-controlled cylinder needs a positive target stress");
+    servo_.configure(c, mode_ == "servo", "cylinder");
   }
 
   void advance(const StepInfo& s) override {
     // Expand while the particles push harder than the target, contract while softer.
-    radial_speed_ = mode_ == "servo" ? servo_.speed(radial_stress() - target_, gain_, factor_, integral_,
-                                                               2 * std::numbers::pi * radius_ * height(), stiffness_,
-                                                               s.dt, max_speed_)
+    radial_speed_ = mode_ == "servo" ? servo_.speed(radial_stress() - servo_.target(),
+                                                    2 * std::numbers::pi * radius_ * height(), stiffness_, s.dt)
                                      : 0.0;
     radius_ += s.dt * radial_speed_;
   }
@@ -41,7 +34,7 @@ class ServoCylinder final : public boundaries::CylinderWall {
 
   BoundaryState state() const override {
     BoundaryState s = CylinderWall::state();
-    s.target_stress = mode_ == "servo" ? target_ : 0.0;
+    s.target_stress = mode_ == "servo" ? servo_.target() : 0.0;
     s.velocity = Vec3::Zero();
     s.geometry.emplace_back("radial_velocity", radial_speed_);
     return s;
@@ -61,7 +54,7 @@ class ServoCylinder final : public boundaries::CylinderWall {
  private:
   std::string mode_ = "fixed";
   boundaries::Servo servo_;
-  double target_ = 0, gain_ = 0, factor_ = 0.1, integral_ = 0, max_speed_ = 0, stiffness_ = 0;
+  double stiffness_ = 0;
 };
 
 PluginInfo info() {
@@ -74,15 +67,8 @@ PluginInfo info() {
   i.params = boundaries::cylinder_params();
   i.controls = {
       choice("mode", {"fixed", "servo"}, "fixed", "radius held (fixed) or servo-controlled to `stress`"),
-      quantity("stress", "Pa", "0", "target radial stress, mode servo"),
-      quantity("gain", "m/(s*Pa)", "0", "servo gain: radial speed per unit stress error (0: automatic)"),
-      quantity("servo_factor", "", "0.1", "automatic servo: fraction of the needed correction made per step"),
-      quantity("servo_integral", "", "0.002", "integral action: fraction of the proportional speed accumulated per step"),
-      quantity("max_velocity", "m/s", "0.05", "servo speed limit"),
   };
-  i.controls[2].min = 0;
-  i.controls[3].min = 0;
-  i.controls[3].max = 1;
+  for (auto& c : boundaries::Servo::controls("radial")) i.controls.push_back(c);
   return i;
 }
 
