@@ -14,14 +14,7 @@ PluginInfo info() {
   return i;
 }
 
-Boundary* make(const config::Params& p) { return new boundaries::CylinderWall(p); }
-
-const PluginEntry* entry() {
-  static const PluginEntry e{kPluginApiVersion, &info, &make, nullptr, nullptr};
-  return &e;
-}
-
 }  // namespace
 }  // namespace frmdem
 
-FRMDEM_PLUGIN(frmdem::entry)
+FRMDEM_BOUNDARY_PLUGIN(frmdem::boundaries::CylinderWall, frmdem::info)

@@ -668,14 +668,7 @@ PluginInfo info() {
   return i;
 }
 
-Boundary* make(const Params& p) { return new Membrane(p); }
-
-const PluginEntry* entry() {
-  static const PluginEntry e{kPluginApiVersion, &info, &make, nullptr, nullptr};
-  return &e;
-}
-
 }  // namespace
 }  // namespace frmdem
 
-FRMDEM_PLUGIN(frmdem::entry)
+FRMDEM_BOUNDARY_PLUGIN(frmdem::Membrane, frmdem::info)

@@ -184,14 +184,7 @@ PluginInfo info() {
   return i;
 }
 
-Boundary* make(const Params& p) { return new Platen(p); }
-
-const PluginEntry* entry() {
-  static const PluginEntry e{kPluginApiVersion, &info, &make, nullptr, nullptr};
-  return &e;
-}
-
 }  // namespace
 }  // namespace frmdem
 
-FRMDEM_PLUGIN(frmdem::entry)
+FRMDEM_BOUNDARY_PLUGIN(frmdem::Platen, frmdem::info)

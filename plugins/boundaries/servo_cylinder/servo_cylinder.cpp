@@ -72,14 +72,7 @@ PluginInfo info() {
   return i;
 }
 
-Boundary* make(const config::Params& p) { return new ServoCylinder(p); }
-
-const PluginEntry* entry() {
-  static const PluginEntry e{kPluginApiVersion, &info, &make, nullptr, nullptr};
-  return &e;
-}
-
 }  // namespace
 }  // namespace frmdem
 
-FRMDEM_PLUGIN(frmdem::entry)
+FRMDEM_BOUNDARY_PLUGIN(frmdem::ServoCylinder, frmdem::info)

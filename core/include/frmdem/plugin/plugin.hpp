@@ -46,3 +46,17 @@ using PluginEntryFn = const PluginEntry*();
 }  // namespace frmdem
 
 #define FRMDEM_PLUGIN(entry_function) BOOST_DLL_ALIAS(entry_function, frmdem_plugin_entry)
+
+// A boundary plugin's whole export, written once at the end of its .cpp at
+// global scope: FRMDEM_BOUNDARY_PLUGIN(frmdem::MyWall, frmdem::info), where
+// MyWall is constructed from the validated config::Params and info() returns
+// its PluginInfo.
+#define FRMDEM_BOUNDARY_PLUGIN(Class, info_function)                                                     \
+  namespace frmdem_plugin_export {                                                                        \
+  inline ::frmdem::Boundary* make(const ::frmdem::config::Params& p) { return new Class(p); }            \
+  inline const ::frmdem::PluginEntry* entry() {                                                           \
+    static const ::frmdem::PluginEntry e{::frmdem::kPluginApiVersion, &info_function, &make, nullptr, nullptr}; \
+    return &e;                                                                                            \
+  }                                                                                                       \
+  }                                                                                                       \
+  FRMDEM_PLUGIN(frmdem_plugin_export::entry)
