@@ -40,7 +40,9 @@ BoundaryContext platens_at(double zb, double zt) {
 }
 
 std::shared_ptr<Boundary> specimen_membrane(const std::string& extra = "") {
-  auto m = test::make_boundary("membrane", "{radius: 10 mm, height_between: \"bottom, top\"" + extra + "}");
+  // Free ends: the thin-cylinder answer holds for a membrane whose rings all move alike.
+  auto m = test::make_boundary("membrane",
+                               "{radius: 10 mm, ends: free, height_between: \"bottom, top\"" + extra + "}");
   m->init(platens_at(0.0, 0.04), Particles{});
   return m;
 }
@@ -316,7 +318,7 @@ TEST(MembraneBoundary, PackingConfinedAt100kPaCarriesThePressureRadially) {
   sim.add_boundary("top", test::make_boundary("platen", fmt::format("{{point: [0, 0, {}], normal: [0, 0, -1], "
                                                                      "friction: 0.3, area_from: membrane}}",
                                                                      z_max)));
-  sim.add_boundary("membrane", test::make_boundary("membrane", fmt::format("{{radius: {}, segments: 32, rings: 12, "
+  sim.add_boundary("membrane", test::make_boundary("membrane", fmt::format("{{radius: {}, ends: free, segments: 32, rings: 12, "
                                                                            "stiffness: {}, height_between: \"bottom, top\"}}",
                                                                            rho_max + 1e-6, k)));
   sim.init();

@@ -140,6 +140,27 @@ TEST(Triaxial, GenerationReachesTheTargetVoidRatio) {
     EXPECT_NEAR(g["passing_achieved"][k].get<double>(), g["passing_requested"][k].get<double>(), 0.08) << k;
 }
 
+TEST(Triaxial, MembraneInServoModeHoldsSigma3WithinOnePercentThroughAShortShear) {
+  // The same file with the lateral boundary's type changed (the one change a
+  // user makes), a shorter consolidation (the membrane costs more per step)
+  // and 2 % of shear.
+  std::string yaml = kSmallTriaxial;
+  yaml.replace(yaml.find("type: servo_cylinder"), 20, "type: membrane");
+  const std::string long_stop = "stop: {time: 0.1 s, settled";
+  yaml.replace(yaml.find(long_stop), long_stop.size(), "stop: {time: 0.02 s, settled");
+  yaml.replace(yaml.find("axial_strain: 6 %"), 17, "axial_strain: 2 %");
+  const SmallRun r = run_small(yaml, "mem");
+  std::size_t n = 0;
+  const double worst = worst_sigma3_error(r, 2e5, n);
+  std::printf("[ measured ] membrane: largest sigma_3 error through the shear %.3f %% over %zu rows\n", 100 * worst,
+              n);
+  EXPECT_GT(n, 30u);
+  EXPECT_LT(worst, 0.01);
+  // The specimen volume is the membrane's own: it bulges, so it differs from pi R^2 H.
+  EXPECT_EQ(r.summary["status"], "completed");
+  fs::remove_all(r.dir);
+}
+
 TEST(Triaxial, ServoCylinderHoldsSigma3WithinOnePercentThroughTheShear) {
   const auto& r = small_run();
   std::size_t n = 0;

@@ -95,6 +95,7 @@ class Membrane final : public Boundary {
     nu_ = p.quantity("poisson");
     rho_a_ = p.quantity("areal_density");
     zeta_ = p.quantity("damping");
+    sealed_ = p.string("ends") == "sealed";
     if (k_ <= 0) p.fail("stiffness", "the membrane stiffness must be positive");
     if (rho_a_ <= 0) p.fail("areal_density", "the membrane needs a positive mass per area");
     const std::string hb = p.string("height_between");
@@ -180,9 +181,14 @@ class Membrane final : public Boundary {
         // forces lag a step: mass scaling keeps k_contact dt^2 / m at 1/4 or
         // below (the membrane's own inertia does not matter quasi-statically).
         const double m = std::max(mass_[a], 4 * kc_[a] * dt * dt);
-        v_[a] = (v_[a] + (dt / m) * fa) / (1 + c * dt);
+        // Damp the node on its grains too, or the scaled mass rings on the contact springs.
+        const double ca = std::max(c, 2 * zeta_ * std::sqrt(kc_[a] / m));
+        v_[a] = (v_[a] + (dt / m) * fa) / (1 + ca * dt);
         if (a < static_cast<std::size_t>(nseg_) || a >= top0) {
           const double z = a < static_cast<std::size_t>(nseg_) ? zb : zt;
+          // Sealed to the end caps, as a laboratory membrane is with O-rings, or free
+          // to slide over them (then grains can squeeze out at the ends).
+          if (sealed_) v_[a].head<2>().setZero();
           v_[a].z() = dt > 0 ? (z - x_[a].z()) / dt : 0.0;
           x_[a].head<2>() += dt * v_[a].head<2>();
           x_[a].z() = z;
@@ -594,6 +600,7 @@ class Membrane final : public Boundary {
   double radius0_ = 0, cx_ = 0, cy_ = 0;
   int nseg_ = 48, nring_ = 24;
   double friction_ = 0, k_ = 0, nu_ = 0, rho_a_ = 0, zeta_ = 0;
+  bool sealed_ = true;
   std::string bottom_, top_;
   Location hb_where_;
   // Control.
@@ -649,6 +656,8 @@ PluginInfo info() {
       quantity("areal_density", "kg/m^2", "0.3", "membrane mass per area; raise it to scale the node masses up"),
       quantity("damping", "", "0.5", "viscous damping ratio of the membrane's breathing mode"),
       string("height_between", std::nullopt, "bottom and top platen names, \"bottom, top\"; the end rings follow their z"),
+      choice("ends", {"sealed", "free"}, "sealed",
+             "end rings sealed to the platens (as with O-rings) or free to slide radially over them"),
   };
   i.params[2].min = 3;
   i.params[3].min = 1;
