@@ -142,7 +142,7 @@ const std::vector<ParamSpec>& stage_spec() {
       quantity("wall_friction", "", "-1", "friction of every boundary during this stage (negative: each one's own)"),
       node("grow", false, "grow all radii to a void ratio of the specimen: {void_ratio, steps}"),
       quantity("axial_strain_rate", "1/s", "0", "the top platen compresses the specimen at this rate (shear)"),
-      quantity("inertial_number", "", "0", "choose the axial strain rate from I = rate d50 sqrt(rho / sigma_3)"),
+      quantity("inertial_number", "", "0", "choose the axial strain rate from I = rate d50 sqrt(rho / sigma_3); 1e-3 when the stage stops on axial strain and no rate is given"),
   };
   return s;
 }
@@ -421,6 +421,11 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     st.inertial_number = st.params.quantity("inertial_number");
     if (st.axial_strain_rate != 0 && st.inertial_number != 0)
       st.params.fail("inertial_number", "give axial_strain_rate or inertial_number, not both");
+    // A stage that ends on axial strain shears; without a rate it does so quasi-statically, I = 1e-3.
+    if (st.stop_axial_strain > 0 && st.axial_strain_rate == 0 && st.inertial_number == 0) {
+      st.inertial_number = 1e-3;
+      rs["inertial_number"] = st.inertial_number;
+    }
     if (st.params.given("grow")) {
       static const std::vector<ParamSpec> grow_spec = [] {
         std::vector<ParamSpec> v = {quantity("void_ratio", "", std::nullopt, "target void ratio of the specimen"),

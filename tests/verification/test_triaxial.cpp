@@ -82,8 +82,7 @@ protocol:
       wall: {mode: servo, stress: 200 kPa}
     stop: {time: 0.1 s, settled: {stress: 0.005, unbalanced_force: 0.005, after: 5 ms}}
     output: {every: 1 ms}
-  - name: shear
-    inertial_number: 1e-3
+  - name: shear                    # no rate given: the default, I = 1e-3
     boundaries:
       wall: {mode: servo, stress: 200 kPa}
     stop: {time: 1 s, axial_strain: 6 %}
