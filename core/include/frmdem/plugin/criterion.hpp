@@ -34,7 +34,7 @@ class Criterion {
   virtual ~Criterion() = default;
   virtual std::uint32_t needs() const = 0;
   // Strength of newly created particles (Weibull draw keyed by id and seed).
-  virtual void assign_strength(const Particles& p, std::span<const Index> which, std::uint64_t seed) = 0;
+  virtual void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) = 0;
   // Appends the particles that fail now; never those flagged kFlagUnbreakable.
   virtual void select(const BreakageView& view, std::vector<FailingParticle>& out) = 0;
 };
