@@ -10,13 +10,7 @@ using namespace frmdem;
 
 namespace {
 
-ParticleInit sphere(const Vec3& x, double r) {
-  ParticleInit p;
-  p.pos = x;
-  p.radius = r;
-  p.density = 2790;
-  return p;
-}
+using test::sphere;
 
 }  // namespace
 

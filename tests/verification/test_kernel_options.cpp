@@ -21,14 +21,7 @@ KernelSettings table2() {
   return k;
 }
 
-ParticleInit sphere(const Vec3& x, double r, const Vec3& v = Vec3::Zero()) {
-  ParticleInit p;
-  p.pos = x;
-  p.vel = v;
-  p.radius = r;
-  p.density = 2790;
-  return p;
-}
+using test::sphere;
 
 }  // namespace
 

@@ -18,13 +18,7 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-ParticleInit sphere(const Vec3& x, double r) {
-  ParticleInit p;
-  p.pos = x;
-  p.radius = r;
-  p.density = 2790;
-  return p;
-}
+using test::sphere;
 
 // A run around the membrane alone: two platens at fixed heights.
 BoundaryContext platens_at(double zb, double zt) {
