@@ -2,6 +2,8 @@
 // pushing particles up (+z) when they reach below it.
 #include <frmdem/plugin/plugin.hpp>
 
+#include <span>
+
 namespace {
 
 using namespace frmdem;
@@ -13,11 +15,11 @@ class TestPlane final : public Boundary {
   void advance(const StepInfo&) override {}  // fixed: never moves
 
   void detect(const Particles& p, WallContacts& out) override {
-    const Vec3 up(0, 0, 1);
-    for (Index i = 0; i < p.size(); ++i) {
-      const double overlap = p.radius[i] - (p.pos[i].z() - height_);
-      if (overlap > 0) out.push(i, overlap, up, Vec3::Zero());
-    }
+    for (Index i = 0; i < p.size(); ++i) contact(p, i, out);
+  }
+
+  void detect_some(const Particles& p, std::span<const Index> which, WallContacts& out) const override {
+    for (const Index i : which) contact(p, i, out);
   }
 
   void reactions(const WallContacts& c, const Particles&) override {
@@ -40,6 +42,12 @@ class TestPlane final : public Boundary {
   double friction() const override { return 0.4; }
 
  private:
+  // Shared by detect and detect_some, so the two cannot disagree.
+  void contact(const Particles& p, Index i, WallContacts& out) const {
+    const double overlap = p.radius[i] - (p.pos[i].z() - height_);
+    if (overlap > 0) out.push(i, overlap, Vec3(0, 0, 1), Vec3::Zero());
+  }
+
   double height_;
   Vec3 force_ = Vec3::Zero();
   std::size_t contacts_ = 0;

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -57,18 +58,11 @@ class CylinderWall : public Boundary {
 
   void detect(const Particles& p, WallContacts& out) override {
     const std::size_t n = p.size();
-    for (std::size_t i = 0; i < n; ++i) {
-      const Vec3 rel = p.pos[i] - center_;
-      const Vec3 radial = rel - rel.dot(axis_) * axis_;
-      const double rho2 = radial.squaredNorm();
-      const double reach = radius_ - p.radius[i];
-      if (rho2 <= reach * reach) continue;
-      const double rho = std::sqrt(rho2);
-      const double delta = rho + p.radius[i] - radius_;
-      if (rho == 0) continue;
-      const Vec3 inward = -radial / rho;
-      out.push(static_cast<Index>(i), delta, inward, -radial_speed_ * inward);
-    }
+    for (std::size_t i = 0; i < n; ++i) contact(p, static_cast<Index>(i), out);
+  }
+
+  void detect_some(const Particles& p, std::span<const Index> which, WallContacts& out) const override {
+    for (const Index i : which) contact(p, i, out);
   }
 
   void reactions(const WallContacts& c, const Particles& p) override {
@@ -134,6 +128,20 @@ class CylinderWall : public Boundary {
   }
 
  protected:
+  // The one per-particle test of detect and detect_some (inlined in both loops).
+  void contact(const Particles& p, Index i, WallContacts& out) const {
+    const Vec3 rel = p.pos[i] - center_;
+    const Vec3 radial = rel - rel.dot(axis_) * axis_;
+    const double rho2 = radial.squaredNorm();
+    const double reach = radius_ - p.radius[i];
+    if (rho2 <= reach * reach) return;
+    const double rho = std::sqrt(rho2);
+    const double delta = rho + p.radius[i] - radius_;
+    if (rho == 0) return;
+    const Vec3 inward = -radial / rho;
+    out.push(i, delta, inward, -radial_speed_ * inward);
+  }
+
   BoundaryContext ctx_;
   double radial_speed_ = 0;  // m/s, positive outwards (servo)
   Vec3 center_, axis_;

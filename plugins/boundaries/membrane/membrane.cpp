@@ -25,6 +25,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <span>
 
 namespace frmdem {
 namespace {
@@ -204,45 +205,39 @@ class Membrane final : public Boundary {
 
   void detect(const Particles& p, WallContacts& out) override {
     first_contact_ = out.size();
+    cpart_.clear();
     ctri_.clear();
     cw_.clear();
     const std::size_t n = p.size();
-    const double zlo = zlo_, dz = dz_, dth = kTwoPi / nth_;
+    // A triangle lies in every bin its range touches: the stamps test it once per sphere.
+    auto fresh = [this](std::uint32_t t) {
+      if (stamp_[t] == query_) return false;
+      stamp_[t] = query_;
+      return true;
+    };
+    auto record = [this](Index i, std::uint32_t t, const Vec3& w) {
+      cpart_.push_back(i);
+      ctri_.push_back(t);
+      cw_.push_back(w);
+    };
     for (std::size_t i = 0; i < n; ++i) {
-      const Vec3 c = p.pos[i];
-      const double r = p.radius[i];
-      const double dx = c.x() - cx_, dy = c.y() - cy_;
-      const double rho = std::sqrt(dx * dx + dy * dy);
-      if (rho + r <= rho_skip_) continue;  // deep inside: no triangle within reach
-      const double z0 = c.z() - r, z1 = c.z() + r;
-      if (z1 < zlo || z0 > zlo + dz * nz_) continue;
-      const int jz0 = std::clamp(static_cast<int>(std::floor((z0 - zlo) / dz)), 0, nz_ - 1);
-      const int jz1 = std::clamp(static_cast<int>(std::floor((z1 - zlo) / dz)), 0, nz_ - 1);
-      int it0 = 0, it1 = nth_ - 1;
-      if (rho > r) {
-        const double th = std::atan2(dy, dx), half = std::asin(r / rho);
-        it0 = static_cast<int>(std::floor((th - half) / dth));
-        it1 = static_cast<int>(std::floor((th + half) / dth));
-        if (it1 - it0 >= nth_) { it0 = 0; it1 = nth_ - 1; }
-      }
       ++query_;
-      cand_.clear();
-      for (int jz = jz0; jz <= jz1; ++jz)
-        for (int it = it0; it <= it1; ++it) {
-          const int b = jz * nth_ + ((it % nth_) + nth_) % nth_;
-          for (std::uint32_t q = bin_start_[b]; q < bin_start_[b + 1]; ++q) {
-            const std::uint32_t t = bin_tri_[q];
-            if (stamp_[t] == query_) continue;
-            stamp_[t] = query_;
-            test_triangle(t, c, r, rho, z0, z1);
-          }
-        }
-      if (cand_.empty()) continue;
-      accept_candidates(static_cast<Index>(i), c, r, out);
+      contacts_of(static_cast<Index>(i), p.pos[i], p.radius[i], fresh, record, cand_, accepted_, out);
     }
   }
 
-  void reactions(const WallContacts& c, const Particles&) override {
+  // The same query on the current facet bins, so a particle that did not exist
+  // at the last detect is found as well. No stamps (they are state): a triangle
+  // met in several bins is tested again and the copies dropped after the sort.
+  void detect_some(const Particles& p, std::span<const Index> which, WallContacts& out) const override {
+    std::vector<Candidate> cand;
+    std::vector<std::size_t> accepted;
+    auto every = [](std::uint32_t) { return true; };
+    auto none = [](Index, std::uint32_t, const Vec3&) {};
+    for (const Index i : which) contacts_of(i, p.pos[i], p.radius[i], every, none, cand, accepted, out);
+  }
+
+  void reactions(const WallContacts& c, const Particles& p) override {
     for (auto& f : fc_) f.setZero();
     for (auto& k : kc_) k = 0;
     Vec3 total = Vec3::Zero();
@@ -251,13 +246,18 @@ class Membrane final : public Boundary {
       const std::size_t m = k - first_contact_;
       const Vec3 fm = -c.force[k];  // on the membrane
       total += fm;
-      const auto& tri = tri_[ctri_[m]];
+      const auto& tri = tri_[c.facet[k]];
+      // A contact detect did not record (e.g. appended from detect_some): weights from its point.
+      const Vec3 w = m < cpart_.size() && cpart_[m] == c.particle[k] && ctri_[m] == c.facet[k]
+                         ? cw_[m]
+                         : weights_at(c.facet[k], p.pos[c.particle[k]] -
+                                                      (p.radius[c.particle[k]] - c.overlap[k]) * c.normal[k]);
       for (int a = 0; a < 3; ++a) {
-        const Vec3 fa = cw_[m][a] * fm;
+        const Vec3 fa = w[a] * fm;
         fc_[tri[a]] += fa;
         // Contact stiffness passed to the node, dF/d(delta) = 3/2 F_n / delta (Hertz).
         const double fn = c.force[k].dot(c.normal[k]);
-        if (fn > 0 && c.overlap[k] > 0) kc_[tri[a]] += cw_[m][a] * 1.5 * fn / c.overlap[k];
+        if (fn > 0 && c.overlap[k] > 0) kc_[tri[a]] += w[a] * 1.5 * fn / c.overlap[k];
         radial += fa.head<2>().dot(er_[tri[a]]);  // outward radial push, at the node it is passed to
       }
     }
@@ -519,7 +519,8 @@ class Membrane final : public Boundary {
     // Bins: nth_ x nz_ cells over [0, 2 pi) x [zmin, zmax]; a triangle goes in every cell its range touches.
     zlo_ = zmin;
     dz_ = std::max(zmax - zmin, 1e-12) / nz_;
-    const double dth = kTwoPi / nth_;
+    dth_ = kTwoPi / nth_;
+    const double dth = dth_;
     bin_start_.assign(static_cast<std::size_t>(nth_) * nz_ + 1, 0);
     auto for_cells = [&](std::size_t t, auto&& fn) {
       const int j0 = std::clamp(static_cast<int>(std::floor((tz_[t][0] - zlo_) / dz_)), 0, nz_ - 1);
@@ -537,7 +538,41 @@ class Membrane final : public Boundary {
       for_cells(t, [&](int b) { bin_tri_[bin_fill_[b]++] = static_cast<std::uint32_t>(t); });
   }
 
-  void test_triangle(std::uint32_t t, const Vec3& c, double r, double rho, double z0, double z1) {
+  // The contacts of one sphere with the facets, through the (theta, z) bins of
+  // the current mesh: the one per-particle test of detect and detect_some.
+  // fresh(t): is triangle t new in this query; record(i, t, w): each contact
+  // pushed, with its barycentric weights. Both are inlined (templates).
+  template <class Fresh, class Record>
+  void contacts_of(Index i, const Vec3& c, double r, Fresh&& fresh, Record&& record, std::vector<Candidate>& cand,
+                   std::vector<std::size_t>& accepted, WallContacts& out) const {
+    const double dx = c.x() - cx_, dy = c.y() - cy_;
+    const double rho = std::sqrt(dx * dx + dy * dy);
+    if (rho + r <= rho_skip_) return;  // deep inside: no triangle within reach
+    const double z0 = c.z() - r, z1 = c.z() + r;
+    if (z1 < zlo_ || z0 > zlo_ + dz_ * nz_) return;
+    const int jz0 = std::clamp(static_cast<int>(std::floor((z0 - zlo_) / dz_)), 0, nz_ - 1);
+    const int jz1 = std::clamp(static_cast<int>(std::floor((z1 - zlo_) / dz_)), 0, nz_ - 1);
+    int it0 = 0, it1 = nth_ - 1;
+    if (rho > r) {
+      const double th = std::atan2(dy, dx), half = std::asin(r / rho);
+      it0 = static_cast<int>(std::floor((th - half) / dth_));
+      it1 = static_cast<int>(std::floor((th + half) / dth_));
+      if (it1 - it0 >= nth_) { it0 = 0; it1 = nth_ - 1; }
+    }
+    cand.clear();
+    for (int jz = jz0; jz <= jz1; ++jz)
+      for (int it = it0; it <= it1; ++it) {
+        const int b = jz * nth_ + ((it % nth_) + nth_) % nth_;
+        for (std::uint32_t q = bin_start_[b]; q < bin_start_[b + 1]; ++q) {
+          const std::uint32_t t = bin_tri_[q];
+          if (fresh(t)) test_triangle(t, c, r, rho, z0, z1, cand);
+        }
+      }
+    if (!cand.empty()) accept_candidates(i, c, r, cand, accepted, record, out);
+  }
+
+  void test_triangle(std::uint32_t t, const Vec3& c, double r, double rho, double z0, double z1,
+                     std::vector<Candidate>& cand) const {
     if (z1 < tz_[t][0] || z0 > tz_[t][1] || rho + r <= trho_[t]) return;
     const auto& tr = tri_[t];
     const Vec3& a = x_[tr[0]];
@@ -548,7 +583,7 @@ class Membrane final : public Boundary {
     const Vec3 q = w[0] * a + w[1] * x_[tr[1]] + w[2] * x_[tr[2]];
     const double d = (c - q).norm();
     if (d >= r || d == 0) return;
-    cand_.push_back({t, feature, w, d, q});
+    cand.push_back({t, feature, w, d, q});
   }
 
   // One contact per touched feature. A face contact always counts. An edge or
@@ -557,8 +592,13 @@ class Membrane final : public Boundary {
   // too (otherwise a neighbouring face is nearer and the point is just part of
   // a flat or concave patch already touched), and only once: the lowest
   // triangle index reports it.
-  void accept_candidates(Index i, const Vec3& c, double r, WallContacts& out) {
-    std::sort(cand_.begin(), cand_.end(), [](const Candidate& a, const Candidate& b) { return a.tri < b.tri; });
+  template <class Record>
+  void accept_candidates(Index i, const Vec3& c, double r, std::vector<Candidate>& cand,
+                         std::vector<std::size_t>& accepted, Record&& record, WallContacts& out) const {
+    std::sort(cand.begin(), cand.end(), [](const Candidate& a, const Candidate& b) { return a.tri < b.tri; });
+    // Copies of one triangle (detect_some tests it once per bin) are identical.
+    auto same = [](const Candidate& a, const Candidate& b) { return a.tri == b.tri; };
+    cand.erase(std::unique(cand.begin(), cand.end(), same), cand.end());
     const double tol2 = 1e-18 * r * r;
     auto in_cone = [&](const Candidate& k) {
       const auto& tr = tri_[k.tri];
@@ -574,25 +614,31 @@ class Membrane final : public Boundary {
       }
       return true;
     };
-    accepted_.clear();
-    for (std::size_t k = 0; k < cand_.size(); ++k)
-      if (cand_[k].feature == 0) accepted_.push_back(k);
-    const std::size_t faces = accepted_.size();
-    for (std::size_t k = 0; k < cand_.size(); ++k) {
-      if (cand_[k].feature == 0) continue;
+    accepted.clear();
+    for (std::size_t k = 0; k < cand.size(); ++k)
+      if (cand[k].feature == 0) accepted.push_back(k);
+    const std::size_t faces = accepted.size();
+    for (std::size_t k = 0; k < cand.size(); ++k) {
+      if (cand[k].feature == 0) continue;
       bool seen = false;
-      for (std::size_t m = faces; m < accepted_.size() && !seen; ++m)
-        seen = (cand_[accepted_[m]].q - cand_[k].q).squaredNorm() <= tol2;
-      if (!seen && in_cone(cand_[k])) accepted_.push_back(k);
+      for (std::size_t m = faces; m < accepted.size() && !seen; ++m)
+        seen = (cand[accepted[m]].q - cand[k].q).squaredNorm() <= tol2;
+      if (!seen && in_cone(cand[k])) accepted.push_back(k);
     }
-    for (const std::size_t k : accepted_) {
-      const Candidate& m = cand_[k];
+    for (const std::size_t k : accepted) {
+      const Candidate& m = cand[k];
       const auto& tr = tri_[m.tri];
       const Vec3 vw = m.w[0] * v_[tr[0]] + m.w[1] * v_[tr[1]] + m.w[2] * v_[tr[2]];
       out.push(i, r - m.dist, (c - m.q) / m.dist, vw, m.tri);
-      ctri_.push_back(m.tri);
-      cw_.push_back(m.w);
+      record(i, m.tri, m.w);
     }
+  }
+
+  // Barycentric weights on triangle t of a point on it.
+  Vec3 weights_at(std::uint32_t t, const Vec3& q) const {
+    const auto& tr = tri_[t];
+    int feature = 0;
+    return closest_on_triangle(q, x_[tr[0]], x_[tr[1]], x_[tr[2]], feature);
   }
 
   // Parameters.
@@ -622,7 +668,7 @@ class Membrane final : public Boundary {
   std::vector<std::array<double, 2>> tz_, tth_;
   // Bins and per-query scratch (reused: no allocation per particle).
   int nth_ = 1, nz_ = 1;
-  double zlo_ = 0, dz_ = 1, rho_skip_ = 0;
+  double zlo_ = 0, dz_ = 1, dth_ = kTwoPi, rho_skip_ = 0;
   std::vector<std::uint32_t> bin_start_, bin_fill_, bin_tri_;
   std::vector<std::uint64_t> stamp_;
   std::uint64_t query_ = 0;
@@ -630,6 +676,7 @@ class Membrane final : public Boundary {
   std::vector<std::size_t> accepted_;
   // Contacts of this step, for reactions.
   std::size_t first_contact_ = 0;
+  std::vector<Index> cpart_;
   std::vector<std::uint32_t> ctri_;
   std::vector<Vec3> cw_;
   // Measurements.

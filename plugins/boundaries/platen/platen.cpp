@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <span>
 
 namespace frmdem {
 namespace {
@@ -64,14 +65,12 @@ class Platen final : public Boundary {
   void detect(const Particles& p, WallContacts& out) override {
     const Vec3 vw = velocity_n_ * normal_;
     const std::size_t n = p.size();
-    for (std::size_t i = 0; i < n; ++i) {
-      const Vec3 rel = p.pos[i] - point_;
-      const double s = rel.dot(normal_);
-      const double delta = p.radius[i] - s;
-      if (delta <= 0 || s < -p.radius[i]) continue;
-      if (disc_radius_ > 0 && (rel - s * normal_).squaredNorm() > disc_radius_ * disc_radius_) continue;
-      out.push(static_cast<Index>(i), delta, normal_, vw);
-    }
+    for (std::size_t i = 0; i < n; ++i) contact(p, static_cast<Index>(i), vw, out);
+  }
+
+  void detect_some(const Particles& p, std::span<const Index> which, WallContacts& out) const override {
+    const Vec3 vw = velocity_n_ * normal_;
+    for (const Index i : which) contact(p, i, vw, out);
   }
 
   void reactions(const WallContacts& c, const Particles&) override {
@@ -146,6 +145,16 @@ class Platen final : public Boundary {
   }
 
  private:
+  // The one per-particle test of detect and detect_some (inlined in both loops).
+  void contact(const Particles& p, Index i, const Vec3& vw, WallContacts& out) const {
+    const Vec3 rel = p.pos[i] - point_;
+    const double s = rel.dot(normal_);
+    const double delta = p.radius[i] - s;
+    if (delta <= 0 || s < -p.radius[i]) return;
+    if (disc_radius_ > 0 && (rel - s * normal_).squaredNorm() > disc_radius_ * disc_radius_) return;
+    out.push(i, delta, normal_, vw);
+  }
+
   BoundaryContext ctx_;
   Vec3 point_, start_, normal_;
   double friction_ = 0.2, disc_radius_ = 0, area_ = 0;

@@ -12,6 +12,7 @@
 #include <array>
 #include <functional>
 #include <limits>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -94,6 +95,11 @@ class Boundary {
   virtual void advance(const StepInfo& s) = 0;
   // Appends every contact with a particle (overlap > 0) to out.
   virtual void detect(const Particles& p, WallContacts& out) = 0;
+  // The same for the particles in `which` only, in that order (breakage: the
+  // daughters of one event, without a pass over the whole specimen). Must give
+  // exactly the contacts detect() would give for them. Called between
+  // detect() and the next advance(); must not change the boundary's state.
+  virtual void detect_some(const Particles& p, std::span<const Index> which, WallContacts& out) const = 0;
   // The forces the kernel computed for the contacts this boundary detected.
   virtual void reactions(const WallContacts& c, const Particles& p) = 0;
   virtual BoundaryState state() const = 0;
