@@ -1,6 +1,9 @@
 // The max_contact_force criterion: Weibull strengths (Eq. 8), their size
-// effect and seeding, and selection against F' = sigma_lim pi R^2 sin^2(theta_0).
+// effect and seeding, selection against F' = sigma_lim pi R^2 sin^2(theta_0),
+// and sigma_lim_0 from sigma_n_0 (Eq. 9) or from kappa / f(chi, nu) (Eqs. 3, 7).
 #include "test_support.hpp"
+
+#include <frmdem/random.hpp>
 
 #include <gtest/gtest.h>
 
@@ -55,6 +58,59 @@ TEST(MaxContactForce, DeclaresItsNeedsAndDefaults) {
   EXPECT_EQ(info.kind, PluginKind::Criterion);
   auto c = make_criterion("{}");
   EXPECT_EQ(c->needs(), kNeedMaxNormalForce);
+  auto def = [&](const std::string& name) {
+    for (const auto& s : info.params)
+      if (s.name == name) return s.default_value.value_or("<required>");
+    return std::string("<missing>");
+  };
+  EXPECT_EQ(def("sigma_lim_0"), "500 MPa");
+  EXPECT_EQ(def("sigma_n_0"), "0");
+  EXPECT_EQ(def("kappa"), "0");
+  EXPECT_EQ(def("chi"), "0");
+  EXPECT_EQ(def("poisson"), "0.3");
+  EXPECT_EQ(def("theta_0"), "30 deg");
+}
+
+// Strengths and thresholds printed by version 1.0.0 (before the shared
+// Weibull model) for ids 0-5 at seed 20240607: the move must not change a bit.
+TEST(MaxContactForce, StrengthsAreBitForBitThoseOfVersion1) {
+  struct Golden {
+    const char* yaml;
+    double strength[6], threshold[6];
+  };
+  const Golden golden[] = {
+      {"{}",
+       {0x1.d4bb80279853ap+28, 0x1.75ec504fa7012p+28, 0x1.eb3fd0a1aaf5ep+28, 0x1.5e7a2cfcd7353p+28,
+        0x1.cee8f3dd9c21ap+28, 0x1.016983cb1076ep+30},
+       {0x1.8206411819b0fp+8, 0x1.33f1b9f8ce332p+6, 0x1.949174143ef6ap+4, 0x1.20a2aaf064089p+10,
+        0x1.759ad1d6f13f3p+7, 0x1.0f59710a90e2p+3}},
+      {"{weibull_modulus: 5, sigma_lim_0: 123 MPa, d_0: 1 mm, theta_0: 20 deg}",
+       {0x1.2b20c1b6a850dp+26, 0x1.7cb766b7856f5p+25, 0x1.488e9e36e89cdp+26, 0x1.4e7838940fc4dp+25,
+        0x1.23be2540b1601p+26, 0x1.68d944521e9c9p+28},
+       {0x1.cd12d009b9563p+4, 0x1.256aa9539cb06p+2, 0x1.fa6f728cfe465p+0, 0x1.01c6406a370f6p+6,
+        0x1.b8b23a03385cap+3, 0x1.63f95747f1c96p+0}},
+  };
+  for (const auto& g : golden) {
+    SCOPED_TRACE(g.yaml);
+    auto c = make_criterion(g.yaml);
+    Particles p;
+    for (double r : {1e-3, 0.5e-3, 0.25e-3, 2e-3, 0.7e-3, 0.1e-3}) {
+      ParticleInit pi;
+      pi.radius = r;
+      pi.density = 2790;
+      p.add(pi);
+    }
+    c->assign_strength(p, all(p), 20240607);
+    std::vector<double> f(p.size(), 1e9);
+    BreakageView view{p, f, {}, 0.0};
+    std::vector<FailingParticle> out;
+    c->select(view, out);
+    ASSERT_EQ(out.size(), 6u);
+    for (Index i = 0; i < 6; ++i) {
+      EXPECT_EQ(p.strength[i], g.strength[i]) << i;
+      EXPECT_EQ(out[i].threshold, g.threshold[i]) << i;
+    }
+  }
 }
 
 TEST(MaxContactForce, WeibullSurvivalAndModulusAtD0) {
@@ -183,4 +239,103 @@ TEST(MaxContactForce, DefaultDlimIsAFractionOfTheSmallestInitialDiameter) {
   EXPECT_EQ(out[0].index, 0u);
   EXPECT_EQ(out[1].index, 1u);
   EXPECT_EQ(out[2].index, 2u);
+}
+
+namespace {
+
+// The U that CounterRng(seed, id) gives the Weibull draw, to compute strengths by hand.
+double weibull_u(std::uint64_t seed, Id id) {
+  CounterRng rng(seed, id);
+  return (static_cast<double>(rng.next() >> 11) + 0.5) * 0x1.0p-53;
+}
+
+std::string error_of(const std::string& yaml) {
+  try {
+    make_criterion(yaml);
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(MaxContactForce, SigmaN0GivesTheLimitStrengthByEq9) {
+  auto ref = make_criterion("{}");
+  auto c = make_criterion("{sigma_n_0: 400 MPa}");
+  Particles a = spheres(50, kD0), b = spheres(50, 1.3e-3);
+  Particles a2 = a, b2 = b;
+  ref->assign_strength(a, all(a), 3);
+  ref->assign_strength(b, all(b), 3);
+  c->assign_strength(a2, all(a2), 3);
+  c->assign_strength(b2, all(b2), 3);
+  // sigma_lim_0 = 0.9 x 400 MPa = 360 MPa instead of 500 MPa, at every size.
+  for (Index i = 0; i < 50; ++i) {
+    EXPECT_NEAR(a2.strength[i] / a.strength[i], 0.72, 1e-14);
+    EXPECT_NEAR(b2.strength[i] / b.strength[i], 0.72, 1e-14);
+  }
+}
+
+// f(chi, nu) by hand, the bracket 3/32 + sqrt2/24 + (sqrt2/12 - 1/4) nu + (1/2 - sqrt2/3) nu^2
+// and the prefactor sqrt3 (1 + chi^2) / (chi (2 - sqrt2) (1 + nu)):
+//   chi = 10, nu = 0.3: bracket = 0.0937500 + 0.0589256 - 0.0396447 + 0.0025736 = 0.1156045,
+//     prefactor = 1.7320508 x 101 / (10 x 0.5857864 x 1.3) = 22.972028, f = 2.6556697;
+//   chi = 2, nu = 0.2: bracket = 0.1526756 - 0.0264298 + 0.0011438 = 0.1273896,
+//     prefactor = 1.7320508 x 5 / (2 x 0.5857864 x 1.2) = 6.1599910, f = 0.7847189.
+TEST(MaxContactForce, KappaAndChiGiveTheLimitStrengthByEq7) {
+  struct Case {
+    std::string yaml;
+    double f;
+  };
+  const Case cases[] = {{"{kappa: 1 GPa, chi: 10}", 2.6556697448},  // poisson defaults to 0.3
+                        {"{kappa: 1 GPa, chi: 10, poisson: 0.3}", 2.6556697448},
+                        {"{kappa: 300 MPa, chi: 2, poisson: 0.2}", 0.7847188527}};
+  const double kappa[] = {1e9, 1e9, 300e6};
+  const double theta = 25 * std::numbers::pi / 180;
+  for (std::size_t k = 0; k < 3; ++k) {
+    SCOPED_TRACE(cases[k].yaml);
+    std::string yaml = cases[k].yaml;
+    yaml.insert(yaml.size() - 1, ", theta_0: 25 deg");
+    auto c = make_criterion(yaml);
+    Particles p = spheres(4, kD0);  // at d_0: strength = sigma_lim_0 (-ln U)^(1/m)
+    c->assign_strength(p, all(p), 11);
+    std::vector<double> thr(4), f(4);
+    for (Index i = 0; i < 4; ++i) {
+      const double sigma_lim = kappa[k] / cases[k].f * std::pow(-std::log(weibull_u(11, p.id[i])), 1 / kM);
+      EXPECT_NEAR(p.strength[i] / sigma_lim, 1.0, 1e-10) << i;
+      thr[i] = sigma_lim * std::numbers::pi * 1e-6 * std::pow(std::sin(theta), 2);
+      f[i] = thr[i] * (i % 2 ? 1 + 1e-9 : 1 - 1e-9);
+    }
+    BreakageView view{p, f, {}, 0.0};
+    std::vector<FailingParticle> out;
+    c->select(view, out);
+    ASSERT_EQ(out.size(), 2u);
+    EXPECT_EQ(out[0].index, 1u);
+    EXPECT_EQ(out[1].index, 3u);
+    for (const auto& fp : out) EXPECT_NEAR(fp.threshold / thr[fp.index], 1.0, 1e-10);
+  }
+}
+
+TEST(MaxContactForce, RefusesMoreThanOneSourceOfTheLimitStrength) {
+  struct Case {
+    std::string yaml;
+    std::vector<std::string> names;  // the message must name all of these
+  };
+  const Case bad[] = {
+      {"{sigma_n_0: 300 MPa, kappa: 1 GPa, chi: 10}", {"sigma_n_0", "kappa", "give only one"}},
+      {"{sigma_lim_0: 400 MPa, sigma_n_0: 300 MPa}", {"sigma_lim_0", "sigma_n_0", "give only one"}},
+      {"{sigma_lim_0: 400 MPa, kappa: 1 GPa, chi: 10}", {"sigma_lim_0", "kappa", "give only one"}},
+      {"{kappa: 1 GPa}", {"kappa", "needs chi"}},
+      {"{chi: 10}", {"chi", "only with kappa"}},
+      {"{poisson: 0.2}", {"poisson", "only with kappa"}},
+  };
+  for (const auto& b : bad) {
+    const std::string msg = error_of(b.yaml);
+    SCOPED_TRACE(b.yaml + " -> " + msg);
+    ASSERT_FALSE(msg.empty());
+    for (const auto& n : b.names) EXPECT_NE(msg.find(n), std::string::npos) << n;
+  }
+  for (const char* ok : {"{sigma_lim_0: 400 MPa}", "{sigma_n_0: 300 MPa}", "{kappa: 1 GPa, chi: 10}",
+                         "{kappa: 1 GPa, chi: 10, poisson: 0.25}", "{sigma_n_0: 0, kappa: 0}"})
+    EXPECT_EQ(error_of(ok), "") << ok;
 }
