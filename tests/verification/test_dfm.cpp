@@ -1,11 +1,15 @@
-// The dfm layout: 14-ball Apollonian direct filling method.
+// The dfm layout: 14-ball Apollonian direct filling method. The checks shared
+// with the other layouts (overlap, mass_scaled, expansion) are in test_layouts.cpp.
 #include "test_support.hpp"
 
 #include <frmdem/plugin/plugin.hpp>
+#include <frmdem/random.hpp>
 
+#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 #include <vector>
 
 namespace frmdem::test {
@@ -121,6 +125,30 @@ TEST(Dfm, RandomOrientationIsIsotropicAndDeterministic) {
   EXPECT_GT((a[0].offset - c[0].offset).norm(), 1e-6 * p.radius);
   auto l2 = make_dfm("{}");  // another instance: same answer
   EXPECT_EQ(split(*l2, p, 777)[3].offset, a[3].offset);
+}
+
+// The orientation stream is pinned: this is dfm's formula from before the
+// Apollonian code moved to plugins/layouts/common, written out again, and the
+// plugin must reproduce it bit for bit so earlier dfm runs stay reproducible.
+TEST(Dfm, OrientationStreamIsPinned) {
+  auto l = make_dfm("{}");
+  const Parent p = parent();
+  const auto unit = split(*make_dfm("{orientation: fixed}"), parent(1.0), 0);  // R = 1: the unit centres exactly
+  for (std::uint64_t s : {0ull, 3ull, 777ull, 0x123456789abcdefull}) {
+    CounterRng rng(s, 0x64666d2d6f7269ULL);  // "dfm-ori"
+    const double u1 = rng.uniform(), u2 = rng.uniform(), u3 = rng.uniform();
+    const double tau = 2.0 * std::numbers::pi;
+    const double s1 = std::sqrt(1.0 - u1), s2 = std::sqrt(u1);
+    const Eigen::Quaterniond q(s2 * std::cos(tau * u3), s1 * std::sin(tau * u2), s1 * std::cos(tau * u2),
+                               s2 * std::sin(tau * u3));
+    const Mat3 rot = q.normalized().toRotationMatrix();
+    const auto d = split(*l, p, s);
+    for (int k = 0; k < 14; ++k) {
+      EXPECT_EQ(d[k].offset, Vec3(p.radius * (rot * unit[k].offset))) << "stream " << s << " daughter " << k;
+      EXPECT_EQ(d[k].radius, p.radius * unit[k].radius);
+      EXPECT_EQ(d[k].vel, Vec3(p.vel + p.omega.cross(d[k].offset)));
+    }
+  }
 }
 
 }  // namespace
