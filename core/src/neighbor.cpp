@@ -454,6 +454,12 @@ void NeighborList::build(const Particles& p) {
   radius_at_build_.assign(p.radius.begin(), p.radius.end());
   id_at_build_.assign(p.id.begin(), p.id.end());
   skin_at_build_ = skin_;
+  built_pairs_ = npairs;
+  built_particles_ = n;
+  fresh_.clear();
+  fresh_flag_.assign(n, 0);
+  local_inc_.clear();
+  local_keys_.clear();
   levels_ = nlev;
   ++builds_;
 }
@@ -477,6 +483,82 @@ bool NeighborList::needs_rebuild(const Particles& p) const {
     }
   }
   return false;
+}
+
+void NeighborList::candidates(const Vec3& x, double r, std::vector<Index>& out) const {
+  if (builds_ == 0) throw std::logic_error("neighbor candidates before the first build");
+  const Scratch& sc = *scratch_;
+  const Sphere q{x[0], x[1], x[2], r};
+  // Every level is searched as a coarser one: the query may be finer than all of them.
+  auto emit = [&](Index j) {
+    if (!fresh_flag_[j]) out.push_back(j);
+  };
+  for (const Level& L : sc.levels) search_coarser_level(L, sc.sorted.data(), sc.sorted_idx.data(), q, skin_, emit);
+  for (const Index f : fresh_) {
+    const double cut = r + radius_at_build_[f] + skin_;
+    if ((x - pos_at_build_[f]).squaredNorm() < cut * cut) out.push_back(f);
+  }
+}
+
+bool NeighborList::has_pair(Index a, Index b) const {
+  const Index lo = std::min(a, b), hi = std::max(a, b);
+  if (local_keys_.count((std::uint64_t(lo) << 32) | hi)) return true;
+  // A built pair is in both members' incidence lists: scan the one that has a list.
+  const Index s = a < built_particles_ ? a : b, o = s == a ? b : a;
+  if (s >= built_particles_) return false;
+  for (std::uint32_t q = inc_offset[s]; q < inc_offset[s + 1]; ++q) {
+    const std::uint32_t k = inc[q] >> 1;
+    if (((inc[q] & 1u) ? pi[k] : pj[k]) == o) return true;
+  }
+  return false;
+}
+
+void NeighborList::insert_local(const Particles& p, std::span<const Index> which, std::span<const double> reach) {
+  if (builds_ == 0) throw std::logic_error("local neighbour update before the first build");
+  if (reach.size() != which.size()) throw std::invalid_argument("insert_local: one reach per particle");
+  for (std::size_t k = 0; k < which.size(); ++k) {
+    const Index d = which[k];
+    if (d == id_at_build_.size()) {
+      pos_at_build_.push_back(p.pos[d]);
+      radius_at_build_.push_back(reach[k]);
+      id_at_build_.push_back(p.id[d]);
+      fresh_flag_.push_back(0);
+      inc_offset.push_back(inc_offset.back());  // no built pairs
+    } else if (d > id_at_build_.size()) {
+      throw std::invalid_argument("insert_local: appended particles must come in index order");
+    } else {
+      pos_at_build_[d] = p.pos[d];
+      radius_at_build_[d] = reach[k];
+      id_at_build_[d] = p.id[d];
+    }
+    if (!fresh_flag_[d]) {
+      fresh_flag_[d] = 1;
+      fresh_.push_back(d);
+    }
+  }
+  std::vector<Index> cand;
+  for (std::size_t k = 0; k < which.size(); ++k) {
+    const Index d = which[k];
+    cand.clear();
+    candidates(p.pos[d], reach[k], cand);
+    for (const Index j : cand) {
+      if (j == d || has_pair(d, j)) continue;
+      const auto e = static_cast<std::uint32_t>(pi.size());
+      pi.push_back(d);
+      pj.push_back(j);
+      shear.push_back(Vec3::Zero());
+      touching.push_back(0);
+      local_inc_[d].push_back(e);
+      local_inc_[j].push_back(e);
+      local_keys_.insert((std::uint64_t(std::min(d, j)) << 32) | std::max(d, j));
+    }
+  }
+}
+
+void NeighborList::pairs_of(Index i, std::vector<std::uint32_t>& out) const {
+  if (i < built_particles_)
+    for (std::uint32_t q = inc_offset[i]; q < inc_offset[i + 1]; ++q) out.push_back(inc[q] >> 1);
+  if (auto it = local_inc_.find(i); it != local_inc_.end()) out.insert(out.end(), it->second.begin(), it->second.end());
 }
 
 std::vector<std::pair<Id, Id>> brute_force_pairs(const Particles& p, double skin) {

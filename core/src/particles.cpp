@@ -50,6 +50,32 @@ Index Particles::add(const ParticleInit& p) {
   return i;
 }
 
+void Particles::replace(Index i, const ParticleInit& p) {
+  if (i >= size()) throw std::out_of_range("particle index out of range");
+  if (!(p.radius > 0) || !(p.density > 0))
+    throw std::invalid_argument("particle radius and density must be positive");
+  const Id pid = p.id == kNoId ? next_id_ : p.id;
+  if (index_of_.count(pid)) throw std::invalid_argument("duplicate particle id " + std::to_string(pid));
+  next_id_ = std::max(next_id_, pid + 1);
+  index_of_.erase(id[i]);
+  pos[i] = p.pos;
+  pos0[i] = p.pos;
+  vel[i] = p.vel;
+  omega[i] = p.omega;
+  force[i].setZero();
+  torque[i].setZero();
+  radius[i] = p.radius;
+  density[i] = p.density;
+  strength[i] = p.strength;
+  material[i] = p.material;
+  generation[i] = p.generation;
+  flags[i] = p.flags;
+  id[i] = pid;
+  parent[i] = p.parent;
+  index_of_[pid] = i;
+  update_mass(i);
+}
+
 void Particles::update_mass(Index i) {
   const double r = radius[i];
   const double m = 4.0 / 3.0 * std::numbers::pi * r * r * r * density[i];

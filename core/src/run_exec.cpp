@@ -8,9 +8,11 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 
 namespace frmdem {
 
@@ -65,7 +67,8 @@ void summarise_shear(const std::vector<SpecimenRow>& rows, nlohmann::json& out) 
 // Writes a run's files; owns the open streams.
 class RunFolder {
  public:
-  RunFolder(const fs::path& dir, const Simulation& sim, bool vtk, bool specimen) : dir_(dir), vtk_(vtk) {
+  RunFolder(const fs::path& dir, const Simulation& sim, bool vtk, bool specimen)
+      : dir_(dir), vtk_(vtk), breakage_(sim.breakage_configured()) {
     fs::create_directories(dir_);
     if (vtk_) fs::create_directories(dir_ / "vtk");
     log_.open(dir_ / "log.txt", std::ios::trunc);
@@ -78,6 +81,19 @@ class RunFolder {
     }
     if (specimen)
       for (const auto& c : SpecimenProbe::columns()) columns_.push_back(c);
+    if (breakage_) {
+      for (const char* c : {"breakage_events", "unbroken_originals", "fragments", "volume_loss", "volume_loss_fraction",
+                            "mass_loss", "mass_loss_fraction", "breakage_energy", "local_steps", "min_radius"})
+        columns_.push_back(c);
+      set_breakage_reference(sim);
+      events_ = std::make_unique<io::CsvWriter>(
+          dir_ / "events.csv",
+          std::vector<std::string>{"time", "step", "stage", "parent_id", "parent_radius", "generation", "criterion",
+                                   "value", "threshold", "layout", "daughters", "first_daughter_id",
+                                   "min_daughter_radius", "volume_before", "volume_after", "mass_before",
+                                   "mass_after", "kinetic_before", "kinetic_after", "elastic_before",
+                                   "elastic_after", "energy_change", "local_steps"});
+    }
     csv_ = std::make_unique<io::CsvWriter>(dir_ / "timeseries.csv", columns_);
     if (vtk_) {
       particles_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "particles.pvd");
@@ -90,6 +106,36 @@ class RunFolder {
     log_ << line << '\n';
     log_.flush();
   }
+
+  // One line per breakage event of the last force pass.
+  void events(const Simulation& sim, const std::string& stage) {
+    const BreakageSetup& b = sim.breakage();
+    if (!first_event_ && !sim.breakage_events().empty()) first_event_ = sim.breakage_events().front();
+    for (const BreakageRecord& e : sim.breakage_events()) {
+      const double change = (e.kinetic_after + e.elastic_after) - (e.kinetic_before + e.elastic_before);
+      events_->row({io::CsvCell(e.time), io::CsvCell(e.step), io::CsvCell(stage), io::CsvCell(e.parent),
+                    io::CsvCell(e.parent_radius), io::CsvCell(std::uint64_t(e.generation)),
+                    io::CsvCell(b.criterion_name), io::CsvCell(e.value), io::CsvCell(e.threshold),
+                    io::CsvCell(b.layout_name), io::CsvCell(std::uint64_t(e.daughters)),
+                    io::CsvCell(e.first_daughter), io::CsvCell(e.min_daughter_radius), io::CsvCell(e.volume_before),
+                    io::CsvCell(e.volume_after), io::CsvCell(e.mass_before), io::CsvCell(e.mass_after),
+                    io::CsvCell(e.kinetic_before), io::CsvCell(e.kinetic_after), io::CsvCell(e.elastic_before),
+                    io::CsvCell(e.elastic_after), io::CsvCell(change), io::CsvCell(std::uint64_t(e.local_steps))});
+    }
+  }
+
+  // Loss fractions count from the solid present when particles start to break
+  // (after any growth of the radii).
+  void set_breakage_reference(const Simulation& sim) {
+    solid0_ = mass0_ = 0;
+    for (std::size_t i = 0; i < sim.particles.size(); ++i) {
+      solid0_ += 4.0 / 3.0 * M_PI * std::pow(sim.particles.radius[i], 3);
+      mass0_ += sim.particles.mass[i];
+    }
+  }
+  const std::optional<BreakageRecord>& first_event() const { return first_event_; }
+  double initial_solid_volume() const { return solid0_; }
+  double initial_mass() const { return mass0_; }
 
   void row(const Simulation& sim, const std::string& stage, const SpecimenRow* specimen) {
     std::vector<io::CsvCell> r;
@@ -110,6 +156,16 @@ class RunFolder {
       std::vector<double> v;
       SpecimenProbe::append(*specimen, v);
       for (double x : v) r.emplace_back(x);
+    }
+    if (breakage_) {
+      const BreakageTotals& t = sim.breakage_totals();
+      std::uint64_t originals = 0;
+      for (const auto g : sim.particles.generation) originals += g == 0;
+      r.insert(r.end(), {io::CsvCell(t.events), io::CsvCell(originals),
+                         io::CsvCell(std::uint64_t(sim.particles.size() - originals)), io::CsvCell(t.volume_lost),
+                         io::CsvCell(solid0_ > 0 ? t.volume_lost / solid0_ : 0.0), io::CsvCell(t.mass_lost),
+                         io::CsvCell(mass0_ > 0 ? t.mass_lost / mass0_ : 0.0), io::CsvCell(t.energy_injected),
+                         io::CsvCell(t.local_steps), io::CsvCell(sim.particles.min_radius())});
     }
     csv_->row(std::span<const io::CsvCell>(r));
   }
@@ -163,7 +219,10 @@ class RunFolder {
 
  private:
   fs::path dir_;
-  bool vtk_;
+  bool vtk_, breakage_;
+  double solid0_ = 0, mass0_ = 0;
+  std::unique_ptr<io::CsvWriter> events_;
+  std::optional<BreakageRecord> first_event_;
   std::ofstream log_;
   std::vector<std::string> columns_;
   std::unique_ptr<io::CsvWriter> csv_;
@@ -178,6 +237,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   std::unique_ptr<Simulation> sim = build_simulation(spec, registry);
   if (options.threads > 0) sim->set_threads(options.threads);
   sim->set_max_overlap(spec.output.quantity("max_overlap"));
+  sim->set_breakage_active(false);  // each stage says whether particles break
   sim->init();  // boundaries check their references here, before anything is written
   const fs::path dir = options.out_dir.empty() ? fs::path("runs") / spec.file.stem() : options.out_dir;
   const bool vtk = spec.output.boolean("vtk");
@@ -222,6 +282,8 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       last_frame = step;
     }
   });
+  if (sim->breakage_configured())
+    sim->bus.subscribe<Breakage>([&](const Breakage& e) { out.events(e.sim, stage_name); });
   out.log(fmt::format("frmdem {} run '{}': {} particles, {} boundaries, {} stages, {} thread(s), output {}",
                       FRMDEM_VERSION, spec.name, sim->particles.size(), sim->boundary_count(), spec.stages.size(),
                       sim->settings().threads, dir.string()),
@@ -247,6 +309,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   std::string status = "completed", message;
   int exit_code = 0;
 
+  bool breakage_started = false;
   for (std::size_t si = 0; si < spec.stages.size() && exit_code == 0; ++si) {
     const StageSpec& st = spec.stages[si];
     for (const auto& [bi, ctl] : st.controls) sim->boundary(bi).control(ctl);
@@ -257,6 +320,11 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     sim->set_friction(st.friction >= 0 ? st.friction : spec.kernel.material.friction);
     sim->set_local_damping(st.local_damping >= 0 ? st.local_damping : spec.kernel.material.local_damping);
     sim->set_wall_friction(st.wall_friction);
+    sim->set_breakage_active(st.breaks());
+    if (sim->breakage_active() && !breakage_started) {
+      breakage_started = true;
+      out.set_breakage_reference(*sim);
+    }
     std::uint64_t grow_left = 0;
     double grow_target = 0;
     nlohmann::json stage_extra = nlohmann::json::object();
@@ -310,7 +378,14 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     std::uint64_t next_out_step = s0;
     auto last_progress = Clock::now();
     std::string reason;
-    out.log(fmt::format("stage {} '{}' begins at t = {:.6g} s", si + 1, st.name, t0), !quiet);
+    out.log(fmt::format("stage {} '{}' begins at t = {:.6g} s{}", si + 1, st.name, t0,
+                        sim->breakage_configured()
+                            ? (sim->breakage_active() ? ", particles break (" + sim->breakage().criterion_name + ", " +
+                                                            sim->breakage().layout_name + ")"
+                                                      : ", no breakage")
+                            : ""),
+            !quiet);
+    const BreakageTotals stage_breakage0 = sim->breakage_totals();
     for (;;) {
       const double ts = sim->time() - t0;
       const std::uint64_t ns = sim->step_count() - s0;
@@ -325,6 +400,11 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       }
       if (st.max_time > 0 && ts >= st.max_time * (1 - 1e-12)) { reason = "time limit"; break; }
       if (st.max_steps > 0 && ns >= st.max_steps) { reason = "step limit"; break; }
+      if (st.stop_breakage_events > 0 &&
+          sim->breakage_totals().events - stage_breakage0.events >= st.stop_breakage_events) {
+        reason = "breakage events reached";
+        break;
+      }
       if (st.stop_axial_strain > 0 && probe.measure_axial_strain(*sim) >= st.stop_axial_strain) {
         reason = "axial strain reached";
         break;
@@ -429,6 +509,14 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                       {"wall_seconds", stage_wall},
                       {"kinetic_energy", sim->kinetic_energy()},
                       {"unbalanced_force_ratio", sim->unbalanced_force_ratio()}});
+    if (sim->breakage_configured()) {
+      const BreakageTotals& bt = sim->breakage_totals();
+      stages.back()["breakage"] = {{"active", sim->breakage_active()},
+                                   {"events", bt.events - stage_breakage0.events},
+                                   {"volume_lost", bt.volume_lost - stage_breakage0.volume_lost},
+                                   {"mass_lost", bt.mass_lost - stage_breakage0.mass_lost},
+                                   {"energy_injected", bt.energy_injected - stage_breakage0.energy_injected}};
+    }
     if (spec.specimen.given) {
       const SpecimenRow end = probe.measure(*sim);
       stage_extra["void_ratio_end"] = end.void_ratio;
@@ -480,6 +568,38 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     bounds[sim->boundary_name(k)] = b;
   }
   summary["boundaries"] = bounds;
+  if (sim->breakage_configured()) {
+    const BreakageTotals& bt = sim->breakage_totals();
+    std::uint64_t originals = 0;
+    int max_gen = 0;
+    for (const auto g : sim->particles.generation) {
+      originals += g == 0;
+      max_gen = std::max(max_gen, int(g));
+    }
+    summary["breakage"] = {{"criterion", sim->breakage().criterion_name},
+                           {"layout", sim->breakage().layout_name},
+                           {"events", bt.events},
+                           {"unbroken_originals", originals},
+                           {"fragments", sim->particles.size() - originals},
+                           {"max_generation", max_gen},
+                           {"volume_lost", bt.volume_lost},
+                           {"volume_loss_fraction", out.initial_solid_volume() > 0 ? bt.volume_lost / out.initial_solid_volume() : 0.0},
+                           {"mass_lost", bt.mass_lost},
+                           {"mass_loss_fraction", out.initial_mass() > 0 ? bt.mass_lost / out.initial_mass() : 0.0},
+                           {"energy_injected", bt.energy_injected},
+                           {"local_steps", bt.local_steps},
+                           {"min_radius", sim->particles.min_radius()},
+                           {"events_file", "events.csv"}};
+    if (const auto& e = out.first_event()) {
+      // The criterion's measure at the first break: the force for max_contact_force (crush tests).
+      summary["breakage"]["first_event"] = {{"time", e->time},
+                                            {"step", e->step},
+                                            {"parent_id", e->parent},
+                                            {"parent_radius", e->parent_radius},
+                                            {"value", e->value},
+                                            {"threshold", e->threshold}};
+    }
+  }
   if (spec.specimen.given && !stages.empty()) {
     // The headline numbers of a triaxial test, gathered from the stages.
     nlohmann::json sp = nlohmann::json::object();

@@ -1,6 +1,7 @@
 // Parsing and validating a run file against the kernel's and the plugins' declarations.
 #include <frmdem/generate.hpp>
 #include <frmdem/io.hpp>
+#include <frmdem/random.hpp>
 #include <frmdem/run.hpp>
 
 #include <fmt/format.h>
@@ -28,6 +29,7 @@ const std::vector<ParamSpec>& top_level_spec() {
       node("particles", true, "where the particles come from: `from` a packing file or `generate`"),
       node("boundaries", false, "list of boundaries, each with a name and a plugin `type`"),
       node("specimen", false, "which boundaries enclose the specimen: bottom, top (platens) and lateral"),
+      node("breakage", false, "particle breakage: a `criterion` and a fragment `layout`, each with a plugin `type`"),
       node("protocol", true, "list of stages run in order"),
       node("output", false, "what the run folder gets"),
   };
@@ -138,6 +140,8 @@ const std::vector<ParamSpec>& stage_spec() {
       node("output", false, "output intervals of this stage"),
       node("gravity", false, "gravity during this stage, [x, y, z] in m/s^2 (default: the run's)"),
       quantity("friction", "", "-1", "particle friction during this stage (negative: the material's)"),
+      choice("breakage", {"auto", "on", "off"}, "auto",
+             "particles break during this stage (auto: yes, except in stages that grow the radii)"),
       quantity("local_damping", "", "-1", "local damping during this stage (negative: the material's)"),
       quantity("wall_friction", "", "-1", "friction of every boundary during this stage (negative: each one's own)"),
       node("grow", false, "grow all radii to a void ratio of the specimen: {void_ratio, steps}"),
@@ -154,8 +158,9 @@ const std::vector<ParamSpec>& stop_spec() {
         integer("steps", "0", "stage step limit"),
         quantity("axial_strain", "", "0", "end the stage at this axial strain of the specimen (\"30 %\")"),
         node("settled", false, "end early once settled: kinetic_energy (per particle), unbalanced_force, after"),
+        integer("breakage_events", "0", "end the stage once this many particles have broken in it (0: no)"),
     };
-    v[0].min = 0; v[1].min = 0;
+    v[0].min = 0; v[1].min = 0; v[4].min = 0;
     return v;
   }();
   return s;
@@ -370,6 +375,36 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     }
   }
   resolved["boundaries"] = res_b;
+
+  // Breakage: {criterion: {type, ...}, layout: {type, ...}}.
+  if (top.given("breakage")) {
+    static const std::vector<ParamSpec> bspec = {
+        node("criterion", true, "breakage criterion plugin: {type: max_contact_force, ...}"),
+        node("layout", true, "fragment layout plugin: {type: dfm | expansion | overlap | mass_scaled, ...}"),
+    };
+    Params bk = validate(top.node("breakage"), bspec, fname, "breakage");
+    YAML::Node rbk;
+    auto plugin = [&](const char* key, PluginKind kind, std::string& type, Params& params) {
+      const YAML::Node n = bk.node(key);
+      const std::string ctx = std::string("breakage.") + key;
+      if (!n.IsMap()) fail_at(n, fname, ctx + " must be a map with the plugin's `type` and its parameters");
+      if (!n["type"]) fail_at(n, fname, "missing required key 'type' in " + ctx + " (the plugin's name)");
+      type = n["type"].as<std::string>();
+      const LoadedPlugin* lp = nullptr;
+      try {
+        lp = &registry.find(kind, type);
+      } catch (const PluginError& e) {
+        fail_at(n["type"], fname, e.what());
+      }
+      params = validate(n, lp->info.params, fname, fmt::format("{} ({})", ctx, type), {"type"});
+      YAML::Node r = params.resolved();
+      r["type"] = type;
+      rbk[key] = r;
+    };
+    plugin("criterion", PluginKind::Criterion, spec.criterion_type, spec.criterion_params);
+    plugin("layout", PluginKind::Layout, spec.layout_type, spec.layout_params);
+    resolved["breakage"] = rbk;
+  }
   if (top.given("specimen")) {
     static const std::vector<ParamSpec> sp = {
         string("bottom", std::nullopt, "bottom platen (boundary name)"),
@@ -413,7 +448,9 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     st.max_time = stop.quantity("time");
     st.max_steps = static_cast<std::uint64_t>(stop.integer("steps"));
     st.stop_axial_strain = stop.quantity("axial_strain");
+    st.stop_breakage_events = static_cast<std::uint64_t>(stop.integer("breakage_events"));
     st.friction = st.params.quantity("friction");
+    st.breakage = st.params.string("breakage");
     st.local_damping = st.params.quantity("local_damping");
     st.wall_friction = st.params.quantity("wall_friction");
     if (st.local_damping >= 1) st.params.fail("local_damping", "local damping must be below 1");
@@ -553,6 +590,15 @@ std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry
   }
   for (std::size_t k = 0; k < spec.boundary_names.size(); ++k)
     sim->add_boundary(spec.boundary_names[k], registry.make_boundary(spec.boundary_types[k], spec.boundary_params[k]));
+  if (!spec.criterion_type.empty()) {
+    BreakageSetup b;
+    b.criterion = registry.make_criterion(spec.criterion_type, spec.criterion_params);
+    b.layout = registry.make_layout(spec.layout_type, spec.layout_params);
+    b.criterion_name = spec.criterion_type;
+    b.layout_name = spec.layout_type;
+    b.seed = mix64(spec.seed ^ 0x627265616b616765ULL);  // "breakage": apart from the generation streams
+    sim->set_breakage(std::move(b));
+  }
   return sim;
 }
 

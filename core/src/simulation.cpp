@@ -1,5 +1,7 @@
 #include <frmdem/simulation.hpp>
 
+#include "pair_eval.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <fmt/format.h>
@@ -214,8 +216,13 @@ void Simulation::compute_forces() {
     parallel ? pair_forces<false, true>() : pair_forces<false, false>();
   }
   wall_forces();
+  // Before damping: the daughters' and neighbours' forces are corrected
+  // locally and then damped like all others.
+  events_.clear();
+  if (breakage_active_) check_breakage();
   if (settings_.material.local_damping > 0) local_damping();
   if (bus.wanted<ForcesComputed>()) bus.publish(ForcesComputed{*this});
+  if (!events_.empty() && bus.wanted<Breakage>()) bus.publish(Breakage{*this, events_.size()});
 }
 
 // Each pair is evaluated once. With one thread its force goes straight onto
@@ -227,9 +234,12 @@ void Simulation::pair_forces() {
   const std::size_t np = neighbors.size();
   pair_fn_.resize(np);
   pair_ft_.resize(np);
-  const bool store = kParallel || record_pair_forces_;
+  // Breakage takes a parent's contacts back off its neighbours: it needs every
+  // pair's force and torques.
+  const bool torques = kParallel || breakage_active_;
+  const bool store = torques || record_pair_forces_;
   if (store) pair_f_.resize(np);
-  if constexpr (kParallel) {
+  if (torques) {
     pair_ti_.resize(np);
     pair_tj_.resize(np);
   }
@@ -238,11 +248,8 @@ void Simulation::pair_forces() {
   const Index* pj = neighbors.pj.data();
   Vec3* shear = neighbors.shear.data();
   std::uint8_t* touching = neighbors.touching.data();
-  const Vec3* x = particles.pos.data();
-  const Vec3* v = particles.vel.data();
-  const Vec3* w = particles.omega.data();
-  const double* r = particles.radius.data();
-  const double* im = particles.inv_mass.data();
+  const detail::PairState st{particles.pos.data(), particles.vel.data(), particles.omega.data(),
+                             particles.radius.data(), particles.inv_mass.data()};
   Vec3* f = particles.force.data();
   Vec3* t = particles.torque.data();
   double* fnv = pair_fn_.data();
@@ -256,26 +263,14 @@ void Simulation::pair_forces() {
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel)
   for (std::size_t k = 0; k < np; ++k) {
     const Index i = pi[k], j = pj[k];
-    const Vec3 d = x[j] - x[i];
-    const double rs = r[i] + r[j];
-    const double d2 = d.squaredNorm();
-    const double minv = im[i] + im[j];
-    if (d2 >= rs * rs || minv == 0) {
+    ContactResult res;
+    Vec3 nrm;
+    if (!detail::eval_pair<kRolling>(c, st, i, j, shear[k], dt, res, nrm)) {
       touching[k] = 0;
-      shear[k].setZero();
       fnv[k] = 0;
       ftv[k] = 0;
       continue;  // the gather skips pairs that do not touch: their buffers stay stale
-
     }
-    const double dist = std::sqrt(d2);
-    const double delta = rs - dist;
-    const Vec3 nrm = d / dist;
-    const double ai = r[i] - 0.5 * delta, aj = r[j] - 0.5 * delta;
-    const Vec3 vrel = v[i] - v[j] + (ai * w[i] + aj * w[j]).cross(nrm);
-    const double rstar = r[i] * r[j] / rs;
-    const ContactResult res = hertz_mindlin<kRolling>(c, nrm, delta, rstar, 1.0 / minv, ai, aj, vrel,
-                                                       w[i] - w[j], shear[k], dt);
     touching[k] = 1;
     fnv[k] = res.fn;
     ftv[k] = (res.force + res.fn * nrm).norm();
@@ -285,6 +280,10 @@ void Simulation::pair_forces() {
       ptj[k] = res.torque_j;
     } else {
       if (store) pf[k] = res.force;
+      if (torques) {
+        pti[k] = res.torque_i;
+        ptj[k] = res.torque_j;
+      }
       f[i] += res.force;
       f[j] -= res.force;
       t[i] += res.torque_i;
@@ -312,22 +311,35 @@ void Simulation::pair_forces() {
       f[i] = fi;
       t[i] = ti;
     }
+    // Pairs added by breakage since the build are in no incidence list. They
+    // come after all built pairs, so adding them last, in order, keeps each
+    // particle's sum in ascending pair order, as with one thread.
+    for (std::size_t k = neighbors.built_pairs(); k < np; ++k) {
+      if (!touching[k]) continue;
+      f[pi[k]] += pf[k];
+      t[pi[k]] += pti[k];
+      f[pj[k]] -= pf[k];
+      t[pj[k]] += ptj[k];
+    }
   }
 }
 
+ContactResult Simulation::wall_contact(BoundarySlot& b, const WallContacts& wc, std::size_t k, bool rolling) {
+  const Index i = wc.particle[k];
+  // History continues only if this particle touched the same facet last step.
+  if (b.stamp[i] != step_ || b.facet[i] != wc.facet[k]) b.shear[i].setZero();
+  b.stamp[i] = step_ + 1;
+  b.facet[i] = wc.facet[k];
+  const detail::PairState st{particles.pos.data(), particles.vel.data(), particles.omega.data(),
+                             particles.radius.data(), particles.inv_mass.data()};
+  return detail::eval_wall(b.law, rolling, st, particles.mass.data(), wc, k, b.shear[i], dt_);
+}
+
 void Simulation::wall_forces() {
-  const Vec3* x = particles.pos.data();
-  const Vec3* v = particles.vel.data();
-  const Vec3* w = particles.omega.data();
-  const double* r = particles.radius.data();
-  const double* m = particles.mass.data();
   const double* im = particles.inv_mass.data();
   Vec3* f = particles.force.data();
   Vec3* t = particles.torque.data();
-  const double dt = dt_;
   const bool rolling = settings_.material.rolling_friction > 0;
-  const Vec3 zero = Vec3::Zero();
-  (void)x;
   for (auto& b : boundaries_) {
     WallContacts& wc = b.contacts;
     wc.clear();
@@ -336,17 +348,7 @@ void Simulation::wall_forces() {
     for (std::size_t k = 0; k < wc.size(); ++k) {
       const Index i = wc.particle[k];
       if (im[i] == 0) { wc.force[k].setZero(); continue; }
-      const double delta = wc.overlap[k];
-      const Vec3 nrm = -wc.normal[k];  // from the particle centre towards the wall
-      const double ai = r[i] - 0.5 * delta;
-      // History continues only if this particle touched the same facet last step.
-      if (b.stamp[i] != step_ || b.facet[i] != wc.facet[k]) b.shear[i].setZero();
-      b.stamp[i] = step_ + 1;
-      b.facet[i] = wc.facet[k];
-      const Vec3 vrel = v[i] + (ai * w[i]).cross(nrm) - wc.wall_velocity[k];
-      const ContactResult res =
-          rolling ? hertz_mindlin<true>(b.law, nrm, delta, r[i], m[i], ai, 0.0, vrel, w[i], b.shear[i], dt)
-                  : hertz_mindlin<false>(b.law, nrm, delta, r[i], m[i], ai, 0.0, vrel, zero, b.shear[i], dt);
+      const ContactResult res = wall_contact(b, wc, k, rolling);
       wc.force[k] = res.force;
       f[i] += res.force;
       t[i] += res.torque_i;

@@ -7,8 +7,12 @@
 #include <frmdem/particles.hpp>
 #include <frmdem/types.hpp>
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
+#include <span>
+#include <unordered_map>
+#include <unordered_set>
 #include <utility>
 #include <vector>
 
@@ -31,6 +35,30 @@ class NeighborList {
   bool needs_rebuild(const Particles& p) const;
 
   std::size_t size() const { return pi.size(); }
+
+  // --- local updates between builds (breakage) ------------------------------
+  // The particles at `which` were put into an existing slot (Particles::replace)
+  // or appended, in index order, since the last build. Records their reference
+  // state (position now, radius `reach`, which must cover any growth to come)
+  // and appends every pair with a particle whose reference sphere lies within
+  // reach + r_ref + skin. Costs O(their neighbours), not O(N): the grid of the
+  // last build is reused. Appended pairs are not in the incidence lists; they
+  // follow the built ones (index >= built_pairs()).
+  void insert_local(const Particles& p, std::span<const Index> which, std::span<const double> reach);
+  // Particles whose reference sphere (as the skin test sees it) lies within
+  // r + r_ref + skin of x.
+  void candidates(const Vec3& x, double r, std::vector<Index>& out) const;
+  // The skin no longer covers particle i's motion and growth since its
+  // reference (the test needs_rebuild applies to every particle).
+  bool beyond_skin(const Particles& p, Index i) const {
+    const double growth = std::max(0.0, p.radius[i] - radius_at_build_[i]);
+    return !((p.pos[i] - pos_at_build_[i]).norm() + growth <= 0.5 * skin_);
+  }
+  // Pair indices incident to particle i, built and local.
+  void pairs_of(Index i, std::vector<std::uint32_t>& out) const;
+  std::size_t built_pairs() const { return built_pairs_; }
+  // So many local pairs that a full build is the cheaper way on.
+  bool local_overflow() const { return size() - built_pairs_ > std::max<std::size_t>(4096, built_pairs_ / 4); }
 
   // Pair arrays (structure of arrays).
   std::vector<Index> pi, pj;   // pi is the owner; both valid indices into the particles
@@ -59,6 +87,13 @@ class NeighborList {
   std::vector<Index> order_;
   std::uint64_t builds_ = 0;
   int levels_ = 0;
+  // Local-update state, reset by build().
+  std::size_t built_pairs_ = 0, built_particles_ = 0;
+  std::vector<Index> fresh_;               // slots replaced or appended since the build
+  std::vector<std::uint8_t> fresh_flag_;   // per particle: its grid entry is stale
+  std::unordered_map<Index, std::vector<std::uint32_t>> local_inc_;  // local pairs per particle
+  std::unordered_set<std::uint64_t> local_keys_;                      // (lo << 32) | hi of local pairs
+  bool has_pair(Index a, Index b) const;
   // Scratch kept between builds to avoid reallocation.
   struct Scratch;
   std::shared_ptr<Scratch> scratch_;

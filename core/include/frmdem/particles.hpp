@@ -52,6 +52,9 @@ class Particles {
   // Removes the particle at index i by moving the last particle into its slot.
   // Returns the index that moved into i (kNoIndex if i was the last).
   Index remove(Index i);
+  // Puts a new particle (new id) into slot i in place of the one there, so no
+  // other index moves (breakage: the first daughter takes the parent's slot).
+  void replace(Index i, const ParticleInit& p);
   // Index of a particle id, or kNoIndex.
   Index index_of(Id pid) const;
   // Reorders all arrays: new index k holds old index perm[k].

@@ -41,7 +41,10 @@ struct StageSpec {
   double axial_strain_rate = 0;    // 1/s, top platen moves to compress the specimen at this rate
   double inertial_number = 0;      // > 0: choose the rate from I = rate d50 sqrt(rho / sigma_3)
   double stop_axial_strain = 0;    // > 0: stage ends at this axial strain
+  std::uint64_t stop_breakage_events = 0;  // > 0: stage ends after this many breakage events in it
   double settle_stress = 0;        // > 0: settled also needs every servo within this relative error
+  std::string breakage = "auto";   // on, off, auto (on unless the stage grows radii)
+  bool breaks() const { return breakage == "on" || (breakage == "auto" && grow_void_ratio == 0); }
 };
 
 
@@ -60,6 +63,8 @@ struct RunSpec {
   std::vector<StageSpec> stages;
   SpecimenSpec specimen;
   config::Params output;
+  std::string criterion_type, layout_type;  // empty: no breakage
+  config::Params criterion_params, layout_params;
   YAML::Node resolved;  // config.resolved.yaml
 };
 

@@ -6,9 +6,12 @@
 #include <frmdem/neighbor.hpp>
 #include <frmdem/particles.hpp>
 #include <frmdem/plugin/boundary.hpp>
+#include <frmdem/plugin/criterion.hpp>
+#include <frmdem/plugin/layout.hpp>
 
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -31,6 +34,38 @@ struct KernelSettings {
 // What went wrong when the state stopped making sense.
 struct Blowup {
   std::string what;  // one line: "particle 12 has a non-finite position (nan, 0, 0)"
+};
+
+// The breakage pipeline's plugins (the paper's Fig. 3). No criterion: no breakage.
+struct BreakageSetup {
+  std::shared_ptr<Criterion> criterion;
+  std::shared_ptr<Layout> layout;
+  std::string criterion_name, layout_name;
+  std::uint64_t seed = 0;  // strengths and orientations: keyed by (seed, particle id)
+};
+
+// One parent replaced by its daughters.
+struct BreakageRecord {
+  double time = 0;
+  std::uint64_t step = 0;
+  Id parent = kNoId;
+  double parent_radius = 0;
+  std::uint16_t generation = 0;  // of the parent
+  double value = 0, threshold = 0;  // the criterion's measure and what it reached
+  Id first_daughter = kNoId;        // daughters have consecutive ids from here
+  int daughters = 0;
+  double min_daughter_radius = 0;
+  double volume_before = 0, volume_after = 0, mass_before = 0, mass_after = 0;
+  // Parent (before) against daughters (after, relaxation done): kinetic energy
+  // and the elastic energy of their contacts, pairs among daughters included.
+  double kinetic_before = 0, kinetic_after = 0, elastic_before = 0, elastic_after = 0;
+  int local_steps = 0;
+};
+
+struct BreakageTotals {
+  std::uint64_t events = 0, local_steps = 0;
+  double volume_lost = 0, mass_lost = 0;  // sums of before - after
+  double energy_injected = 0;             // sum of (kinetic + elastic) after - before, J
 };
 
 class Simulation {
@@ -97,6 +132,26 @@ class Simulation {
   void record_pair_forces(bool on) { record_pair_forces_ = on; }
   bool pair_forces_recorded() const { return pair_forces_valid_; }
   const std::vector<Vec3>& pair_force() const { return pair_f_; }
+  // --- breakage ---------------------------------------------------------------
+  // Installs the criterion and layout; strengths of all particles are drawn
+  // before the next force pass. Breakage happens only while active.
+  void set_breakage(BreakageSetup b);
+  bool breakage_configured() const { return static_cast<bool>(breakage_.criterion); }
+  void set_breakage_active(bool on) { breakage_active_ = on && breakage_configured(); }
+  bool breakage_active() const { return breakage_active_; }
+  const BreakageSetup& breakage() const { return breakage_; }
+  // Events of the last force pass, and sums over the run.
+  const std::vector<BreakageRecord>& breakage_events() const { return events_; }
+  const BreakageTotals& breakage_totals() const { return totals_; }
+  void set_breakage_totals(const BreakageTotals& t) { totals_ = t; }
+  // Replaces these particles by their layout's daughters now, with local
+  // neighbour and force updates (the force pass calls it; tests may too, right
+  // after a force pass). Returns the number of events.
+  std::size_t break_particles(std::span<const FailingParticle> which);
+  // What the criterion asked for, from the last force pass (empty otherwise).
+  const std::vector<double>& max_normal_force() const { return max_fn_; }
+  const std::vector<Mat3>& particle_stress() const { return stress_; }
+
   // Temporarily changes the particle friction (generation at reduced friction).
   void set_friction(double mu);
   void set_local_damping(double alpha) { settings_.material.local_damping = alpha; }
@@ -115,6 +170,16 @@ class Simulation {
   };
 
   void compute_forces();
+  void accumulate_needs(std::uint32_t needs);
+  void check_breakage();
+  // Breakage helpers (breakage.cpp).
+  ContactResult wall_contact(BoundarySlot& b, const WallContacts& wc, std::size_t k, bool rolling);
+  void relax(std::vector<Index>& movers, std::size_t n_daughters, const std::vector<Daughter>& spec,
+             const Relaxation& rel);
+  double local_forces(std::span<const Index> movers);
+  void drop_pairs_of(Index i, double& elastic);
+  void local_energy(std::span<const Index> which, double& kinetic, double& elastic);
+  void fit_pair_arrays();
   template <bool kRolling, bool kParallel>
   void pair_forces();
   void wall_forces();
@@ -136,6 +201,17 @@ class Simulation {
   // Per-pair results (threaded path) and magnitudes (both paths).
   std::vector<Vec3> pair_f_, pair_ti_, pair_tj_;
   std::vector<double> pair_fn_, pair_ft_;
+  // Breakage.
+  BreakageSetup breakage_;
+  bool breakage_active_ = false, strengths_drawn_ = false;
+  std::vector<BreakageRecord> events_;
+  BreakageTotals totals_;
+  std::vector<double> max_fn_;
+  std::vector<Mat3> stress_;
+  std::vector<FailingParticle> failing_;
+  std::vector<Daughter> daughters_;
+  std::vector<std::uint32_t> scratch_pairs_;
+  WallContacts scratch_wc_;
 };
 
 }  // namespace frmdem

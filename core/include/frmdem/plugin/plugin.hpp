@@ -18,7 +18,7 @@
 namespace frmdem {
 
 // Bumped on any change of the plugin headers that breaks binary compatibility.
-inline constexpr int kPluginApiVersion = 1;
+inline constexpr int kPluginApiVersion = 2;  // 2: Boundary::detect_some
 
 enum class PluginKind { Criterion, Layout, Boundary };
 const char* to_string(PluginKind k);
@@ -56,6 +56,27 @@ using PluginEntryFn = const PluginEntry*();
   inline ::frmdem::Boundary* make(const ::frmdem::config::Params& p) { return new Class(p); }            \
   inline const ::frmdem::PluginEntry* entry() {                                                           \
     static const ::frmdem::PluginEntry e{::frmdem::kPluginApiVersion, &info_function, &make, nullptr, nullptr}; \
+    return &e;                                                                                            \
+  }                                                                                                       \
+  }                                                                                                       \
+  FRMDEM_PLUGIN(frmdem_plugin_export::entry)
+
+// The same for a criterion and a layout: FRMDEM_CRITERION_PLUGIN(frmdem::MyCriterion, frmdem::info).
+#define FRMDEM_CRITERION_PLUGIN(Class, info_function)                                                    \
+  namespace frmdem_plugin_export {                                                                        \
+  inline ::frmdem::Criterion* make(const ::frmdem::config::Params& p) { return new Class(p); }           \
+  inline const ::frmdem::PluginEntry* entry() {                                                           \
+    static const ::frmdem::PluginEntry e{::frmdem::kPluginApiVersion, &info_function, nullptr, &make, nullptr}; \
+    return &e;                                                                                            \
+  }                                                                                                       \
+  }                                                                                                       \
+  FRMDEM_PLUGIN(frmdem_plugin_export::entry)
+
+#define FRMDEM_LAYOUT_PLUGIN(Class, info_function)                                                       \
+  namespace frmdem_plugin_export {                                                                        \
+  inline ::frmdem::Layout* make(const ::frmdem::config::Params& p) { return new Class(p); }              \
+  inline const ::frmdem::PluginEntry* entry() {                                                           \
+    static const ::frmdem::PluginEntry e{::frmdem::kPluginApiVersion, &info_function, nullptr, nullptr, &make}; \
     return &e;                                                                                            \
   }                                                                                                       \
   }                                                                                                       \

@@ -1,0 +1,531 @@
+// The breakage pipeline (DESIGN.md "Breakage pipeline", the paper's Fig. 3 and
+// Table 1): after the force pass the criterion selects failing particles; each
+// is replaced by its layout's daughters in the parent's slot plus appended
+// slots, the neighbour list and the forces are updated locally, and a layout
+// may relax its daughters in local time steps while the rest waits. Every step
+// here costs O(parent's and daughters' neighbours), never O(N) per event.
+#include <frmdem/random.hpp>
+#include <frmdem/simulation.hpp>
+
+#include "pair_eval.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+namespace frmdem {
+
+namespace {
+
+constexpr double kFourThirdsPi = 4.0 / 3.0 * std::numbers::pi;
+
+double kinetic(const Particles& p, Index i) {
+  const double m = p.mass[i], r = p.radius[i];
+  return 0.5 * m * p.vel[i].squaredNorm() + 0.2 * m * r * r * p.omega[i].squaredNorm();
+}
+
+// Layout stream of one event: distinct from the strength streams (key = id).
+std::uint64_t layout_stream(std::uint64_t seed, Id parent) { return mix64(seed ^ mix64(parent ^ 0x6c61796f7574ULL)); }
+
+}  // namespace
+
+void Simulation::set_breakage(BreakageSetup b) {
+  if (b.criterion && !b.layout) throw std::invalid_argument("breakage: a criterion needs a fragment layout");
+  breakage_ = std::move(b);
+  breakage_active_ = breakage_configured();
+  strengths_drawn_ = false;
+}
+
+void Simulation::accumulate_needs(std::uint32_t needs) {
+  const Particles& p = particles;
+  const std::size_t n = p.size(), np = neighbors.size();
+  const Index* pi = neighbors.pi.data();
+  const Index* pj = neighbors.pj.data();
+  const std::uint8_t* touching = neighbors.touching.data();
+  if (needs & kNeedMaxNormalForce) {
+    max_fn_.assign(n, 0.0);
+    for (std::size_t k = 0; k < np; ++k) {
+      if (!touching[k]) continue;
+      max_fn_[pi[k]] = std::max(max_fn_[pi[k]], pair_fn_[k]);
+      max_fn_[pj[k]] = std::max(max_fn_[pj[k]], pair_fn_[k]);
+    }
+    for (const auto& b : boundaries_)
+      for (std::size_t k = 0; k < b.contacts.size(); ++k) {
+        const Index i = b.contacts.particle[k];
+        max_fn_[i] = std::max(max_fn_[i], b.contacts.force[k].dot(b.contacts.normal[k]));
+      }
+  } else {
+    max_fn_.clear();
+  }
+  if (needs & kNeedParticleStress) {
+    // Eq. 6 with compression positive: sigma = -(1/V) sum l (x) f, l from the
+    // centre to the contact point, f the force on the particle.
+    stress_.assign(n, Mat3::Zero());
+    for (std::size_t k = 0; k < np; ++k) {
+      if (!touching[k]) continue;
+      const Index i = pi[k], j = pj[k];
+      const Vec3 d = p.pos[j] - p.pos[i];
+      const double dist = d.norm();
+      const Vec3 nrm = d / dist;
+      const double delta = p.radius[i] + p.radius[j] - dist;
+      const Vec3& fi = pair_f_[k];
+      stress_[i] -= ((p.radius[i] - 0.5 * delta) * nrm) * fi.transpose();
+      stress_[j] -= ((p.radius[j] - 0.5 * delta) * nrm) * fi.transpose();  // l_j = -a_j n, f_j = -f_i
+    }
+    for (const auto& b : boundaries_)
+      for (std::size_t k = 0; k < b.contacts.size(); ++k) {
+        const Index i = b.contacts.particle[k];
+        // The rigid wall's surface is the contact plane, r - delta from the centre.
+        const Vec3 l = -(p.radius[i] - b.contacts.overlap[k]) * b.contacts.normal[k];
+        stress_[i] -= l * b.contacts.force[k].transpose();
+      }
+    for (std::size_t i = 0; i < n; ++i) stress_[i] /= kFourThirdsPi * std::pow(p.radius[i], 3);
+  } else {
+    stress_.clear();
+  }
+}
+
+void Simulation::check_breakage() {
+  Criterion& crit = *breakage_.criterion;
+  if (!strengths_drawn_) {
+    std::vector<Index> all(particles.size());
+    for (Index i = 0; i < all.size(); ++i) all[i] = i;
+    crit.assign_strength(particles, all, breakage_.seed);
+    strengths_drawn_ = true;
+  }
+  const std::uint32_t needs = crit.needs();
+  accumulate_needs(needs);
+  failing_.clear();
+  crit.select(BreakageView{particles, max_fn_, stress_, time_}, failing_);
+  // Fixed particles are boundary pieces, never grains.
+  std::erase_if(failing_, [&](const FailingParticle& f) {
+    return f.index >= particles.size() || (particles.flags[f.index] & (kFlagFixed | kFlagUnbreakable));
+  });
+  if (!failing_.empty()) break_particles(failing_);
+}
+
+// Takes the parent's pair contacts off its neighbours (the force pass put them
+// there) and clears their history; sums their elastic energy.
+void Simulation::drop_pairs_of(Index i, double& elastic) {
+  const Particles& p = particles;
+  scratch_pairs_.clear();
+  neighbors.pairs_of(i, scratch_pairs_);
+  for (const std::uint32_t k : scratch_pairs_) {
+    if (!neighbors.touching[k]) continue;
+    const Index a = neighbors.pi[k], b = neighbors.pj[k];
+    const double rs = p.radius[a] + p.radius[b];
+    elastic += hertz_energy(law_.e_star, p.radius[a] * p.radius[b] / rs, rs - (p.pos[b] - p.pos[a]).norm());
+    if (a == i) {
+      particles.force[b] += pair_f_[k];
+      particles.torque[b] -= pair_tj_[k];
+    } else {
+      particles.force[a] -= pair_f_[k];
+      particles.torque[a] -= pair_ti_[k];
+    }
+    neighbors.touching[k] = 0;
+    neighbors.shear[k].setZero();
+    pair_fn_[k] = pair_ft_[k] = 0;
+  }
+}
+
+std::size_t Simulation::break_particles(std::span<const FailingParticle> which) {
+  if (!breakage_configured()) throw std::logic_error("break_particles without a breakage setup");
+  if (neighbors.builds() == 0) ensure_neighbors();
+  Layout& layout = *breakage_.layout;
+  const Relaxation rel = layout.relaxation();
+  std::size_t count = 0;
+  std::vector<Index> didx;
+  std::vector<double> reach;
+  for (const FailingParticle& fp : which) {
+    const Index i = fp.index;
+    BreakageRecord rec;
+    rec.time = time_;
+    rec.step = step_;
+    rec.parent = particles.id[i];
+    rec.parent_radius = particles.radius[i];
+    rec.generation = particles.generation[i];
+    rec.value = fp.value;
+    rec.threshold = fp.threshold;
+    rec.volume_before = kFourThirdsPi * std::pow(particles.radius[i], 3);
+    rec.mass_before = particles.mass[i];
+    rec.kinetic_before = kinetic(particles, i);
+
+    drop_pairs_of(i, rec.elastic_before);
+    const Index one[1] = {i};
+    for (auto& b : boundaries_) {
+      scratch_wc_.clear();
+      b.impl->detect_some(particles, one, scratch_wc_);
+      for (std::size_t k = 0; k < scratch_wc_.size(); ++k)
+        rec.elastic_before += hertz_energy(b.law.e_star, particles.radius[i], scratch_wc_.overlap[k]);
+      b.shear[i].setZero();
+      b.stamp[i] = 0;
+    }
+
+    Parent par;
+    par.id = particles.id[i];
+    par.pos = particles.pos[i];
+    par.vel = particles.vel[i];
+    par.omega = particles.omega[i];
+    par.radius = particles.radius[i];
+    par.density = particles.density[i];
+    par.generation = particles.generation[i];
+    const Vec3 pos0 = particles.pos0[i];
+    const std::uint16_t material = particles.material[i];
+    daughters_.clear();
+    layout.fragment(par, layout_stream(breakage_.seed, par.id), daughters_);
+    if (daughters_.empty())
+      throw std::runtime_error(breakage_.layout_name + " returned no daughters for particle " + std::to_string(par.id));
+
+    didx.clear();
+    reach.clear();
+    const bool was_dirty = dirty_;
+    rec.first_daughter = particles.next_id();
+    rec.daughters = static_cast<int>(daughters_.size());
+    rec.min_daughter_radius = std::numeric_limits<double>::infinity();
+    for (std::size_t q = 0; q < daughters_.size(); ++q) {
+      const Daughter& d = daughters_[q];
+      ParticleInit init;
+      init.pos = par.pos + d.offset;
+      init.vel = d.vel;
+      init.omega = d.omega;
+      init.radius = d.radius;
+      init.density = d.density;
+      init.material = material;
+      init.parent = par.id;
+      init.generation = static_cast<std::uint16_t>(par.generation + 1);
+      Index k;
+      if (q == 0) {
+        particles.replace(i, init);
+        k = i;
+      } else {
+        k = add_particle(init);
+      }
+      particles.pos0[k] = pos0 + d.offset;
+      didx.push_back(k);
+      rec.min_daughter_radius = std::min(rec.min_daughter_radius, d.radius);
+    }
+    dirty_ = was_dirty;  // add_particle marks the list dirty; it is updated locally below
+    resize_wall_history();
+    breakage_.criterion->assign_strength(particles, didx, breakage_.seed);
+
+    // The reference radius covers the growth to come; a relaxation re-references
+    // whatever moves further than the skin allows.
+    for (const Daughter& d : daughters_) reach.push_back(std::max(d.radius, d.final_radius));
+    neighbors.insert_local(particles, didx, reach);
+    fit_pair_arrays();
+
+    std::vector<Index> movers(didx.begin(), didx.end());
+    if (rel.iterations > 0) {
+      // The first ring of neighbours relaxes with the daughters; what it held
+      // before counts in the event's energy balance.
+      scratch_pairs_.clear();
+      for (const Index k : didx) neighbors.pairs_of(k, scratch_pairs_);
+      std::vector<Index> ring;
+      for (const std::uint32_t k : scratch_pairs_)
+        for (const Index j : {neighbors.pi[k], neighbors.pj[k]})
+          if (std::find(didx.begin(), didx.end(), j) == didx.end() && particles.inv_mass[j] > 0) ring.push_back(j);
+      std::sort(ring.begin(), ring.end());
+      ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
+      local_energy(ring, rec.kinetic_before, rec.elastic_before);
+      movers.insert(movers.end(), ring.begin(), ring.end());
+      rec.local_steps = rel.iterations;
+      relax(movers, didx.size(), daughters_, rel);
+    }
+    rec.elastic_after = local_forces(movers);
+    for (const Index k : movers) rec.kinetic_after += kinetic(particles, k);
+    for (const Index k : didx) {
+      rec.volume_after += kFourThirdsPi * std::pow(particles.radius[k], 3);
+      rec.mass_after += particles.mass[k];
+    }
+    totals_.events += 1;
+    totals_.local_steps += rec.local_steps;
+    totals_.volume_lost += rec.volume_before - rec.volume_after;
+    totals_.mass_lost += rec.mass_before - rec.mass_after;
+    totals_.energy_injected += (rec.kinetic_after + rec.elastic_after) - (rec.kinetic_before + rec.elastic_before);
+    events_.push_back(rec);
+    ++count;
+  }
+  // Many local pairs make the next force passes slower than a build would.
+  if (neighbors.local_overflow()) dirty_ = true;
+  dt_particles_ = 0;  // the smallest radius may have changed: re-derive the step
+  return count;
+}
+
+void Simulation::fit_pair_arrays() {
+  const std::size_t np = neighbors.size();
+  pair_fn_.resize(np, 0.0);
+  pair_ft_.resize(np, 0.0);
+  pair_f_.resize(np, Vec3::Zero());
+  pair_ti_.resize(np, Vec3::Zero());
+  pair_tj_.resize(np, Vec3::Zero());
+}
+
+// Kinetic energy of `which` and the elastic energy of their contacts as the
+// force pass left them (each touching pair once, walls included).
+void Simulation::local_energy(std::span<const Index> which, double& kinetic_sum, double& elastic) {
+  const Particles& p = particles;
+  scratch_pairs_.clear();
+  for (const Index k : which) {
+    kinetic_sum += kinetic(p, k);
+    neighbors.pairs_of(k, scratch_pairs_);
+  }
+  std::sort(scratch_pairs_.begin(), scratch_pairs_.end());
+  scratch_pairs_.erase(std::unique(scratch_pairs_.begin(), scratch_pairs_.end()), scratch_pairs_.end());
+  for (const std::uint32_t k : scratch_pairs_) {
+    if (!neighbors.touching[k]) continue;
+    const Index a = neighbors.pi[k], b = neighbors.pj[k];
+    const double rs = p.radius[a] + p.radius[b];
+    elastic += hertz_energy(law_.e_star, p.radius[a] * p.radius[b] / rs, rs - (p.pos[b] - p.pos[a]).norm());
+  }
+  for (auto& b : boundaries_) {
+    scratch_wc_.clear();
+    b.impl->detect_some(p, which, scratch_wc_);
+    for (std::size_t k = 0; k < scratch_wc_.size(); ++k)
+      elastic += hertz_energy(b.law.e_star, p.radius[scratch_wc_.particle[k]], scratch_wc_.overlap[k]);
+  }
+}
+
+// Forces on the movers (daughters, and the ring that relaxed with them) from
+// all their contacts, from scratch; particles outside get the change of
+// reaction. Contacts are re-evaluated at the new geometry without advancing
+// their history (dt = 0): the force pass of this step already did. Returns the
+// elastic energy of those contacts.
+double Simulation::local_forces(std::span<const Index> movers) {
+  Particles& p = particles;
+  const Vec3 g = settings_.gravity;
+  auto moving = [&](Index j) { return std::find(movers.begin(), movers.end(), j) != movers.end(); };
+  scratch_pairs_.clear();
+  for (const Index k : movers) neighbors.pairs_of(k, scratch_pairs_);
+  std::sort(scratch_pairs_.begin(), scratch_pairs_.end());
+  scratch_pairs_.erase(std::unique(scratch_pairs_.begin(), scratch_pairs_.end()), scratch_pairs_.end());
+  // Take the old contributions off the particles that stay.
+  for (const std::uint32_t k : scratch_pairs_) {
+    if (!neighbors.touching[k]) continue;
+    const Index a = neighbors.pi[k], b = neighbors.pj[k];
+    if (!moving(a)) {
+      p.force[a] -= pair_f_[k];
+      p.torque[a] -= pair_ti_[k];
+    }
+    if (!moving(b)) {
+      p.force[b] += pair_f_[k];
+      p.torque[b] -= pair_tj_[k];
+    }
+  }
+  for (const Index k : movers) {
+    p.force[k] = p.mass[k] * g;
+    p.torque[k].setZero();
+  }
+  const bool rolling = settings_.material.rolling_friction > 0;
+  const detail::PairState st{p.pos.data(), p.vel.data(), p.omega.data(), p.radius.data(), p.inv_mass.data()};
+  double elastic = 0;
+  for (const std::uint32_t k : scratch_pairs_) {
+    const Index a = neighbors.pi[k], b = neighbors.pj[k];
+    ContactResult res;
+    Vec3 nrm;
+    const bool on = rolling ? detail::eval_pair<true>(law_, st, a, b, neighbors.shear[k], 0.0, res, nrm)
+                            : detail::eval_pair<false>(law_, st, a, b, neighbors.shear[k], 0.0, res, nrm);
+    if (!on) {
+      neighbors.touching[k] = 0;
+      pair_fn_[k] = pair_ft_[k] = 0;
+      continue;
+    }
+    neighbors.touching[k] = 1;
+    pair_fn_[k] = res.fn;
+    pair_ft_[k] = (res.force + res.fn * nrm).norm();
+    pair_f_[k] = res.force;
+    pair_ti_[k] = res.torque_i;
+    pair_tj_[k] = res.torque_j;
+    p.force[a] += res.force;
+    p.force[b] -= res.force;
+    p.torque[a] += res.torque_i;
+    p.torque[b] += res.torque_j;
+    const double rs = p.radius[a] + p.radius[b];
+    elastic += hertz_energy(law_.e_star, p.radius[a] * p.radius[b] / rs, rs - (p.pos[b] - p.pos[a]).norm());
+  }
+  std::vector<Index> sorted(movers.begin(), movers.end());
+  std::sort(sorted.begin(), sorted.end());
+  for (auto& b : boundaries_) {
+    // The boundary's contact list (measurements read it) loses the movers'
+    // old contacts and gets their new ones.
+    WallContacts& wl = b.contacts;
+    std::size_t keep = 0;
+    for (std::size_t k = 0; k < wl.size(); ++k) {
+      if (std::binary_search(sorted.begin(), sorted.end(), wl.particle[k])) continue;
+      wl.particle[keep] = wl.particle[k];
+      wl.overlap[keep] = wl.overlap[k];
+      wl.normal[keep] = wl.normal[k];
+      wl.wall_velocity[keep] = wl.wall_velocity[k];
+      wl.facet[keep] = wl.facet[k];
+      wl.force[keep] = wl.force[k];
+      ++keep;
+    }
+    for (auto* v : {&wl.normal, &wl.wall_velocity, &wl.force}) v->resize(keep);
+    wl.particle.resize(keep);
+    wl.overlap.resize(keep);
+    wl.facet.resize(keep);
+    scratch_wc_.clear();
+    b.impl->detect_some(p, movers, scratch_wc_);
+    for (std::size_t k = 0; k < scratch_wc_.size(); ++k) {
+      const Index i = scratch_wc_.particle[k];
+      wl.push(i, scratch_wc_.overlap[k], scratch_wc_.normal[k], scratch_wc_.wall_velocity[k], scratch_wc_.facet[k]);
+      wl.force.push_back(Vec3::Zero());
+      if (p.inv_mass[i] == 0) continue;
+      // History survives from this step's pass or the last one, on the same facet.
+      const bool same = (b.stamp[i] == step_ || b.stamp[i] == step_ + 1) && b.facet[i] == scratch_wc_.facet[k];
+      if (!same) b.shear[i].setZero();
+      b.stamp[i] = step_ + 1;
+      b.facet[i] = scratch_wc_.facet[k];
+      const ContactResult res = detail::eval_wall(b.law, rolling, st, p.mass.data(), scratch_wc_, k, b.shear[i], 0.0);
+      wl.force.back() = res.force;
+      p.force[i] += res.force;
+      p.torque[i] += res.torque_i;
+      elastic += hertz_energy(b.law.e_star, p.radius[i], scratch_wc_.overlap[k]);
+    }
+  }
+  return elastic;
+}
+
+// The expansion method's local loop (Table 1), while the rest of the specimen
+// waits: the daughters (movers[0, nd)) and the first ring of neighbours
+// (movers[nd, ...)) move in local steps sized for the smallest daughter,
+// against the particles beyond and the walls, which are held. Velocities are
+// relative to each mover's motion before the loop (the parent's rigid-body
+// motion for a daughter), given back at the end. Each iteration a mover
+// faster than the limit is stopped (velocity and spin zeroed) and neither
+// moves nor grows; otherwise it translates, and a daughter grows by its
+// remaining growth over the remaining iterations, so that all reach their
+// final radius at the last one. A mover that leaves its skin is
+// re-referenced in the neighbour list, so no contact is missed.
+void Simulation::relax(std::vector<Index>& movers, std::size_t nd, const std::vector<Daughter>& spec,
+                       const Relaxation& rel) {
+  Particles& p = particles;
+  const Material& mat = settings_.material;
+  double rmin = std::numeric_limits<double>::infinity();
+  for (std::size_t q = 0; q < nd; ++q) rmin = std::min(rmin, p.radius[movers[q]]);
+  const double dt = rel.dt_factor * rayleigh_dt(rmin, mat.density, mat.shear_modulus, mat.poisson);
+  const bool rolling = mat.rolling_friction > 0;
+  const std::size_t nm = movers.size();
+  auto slot = [&](Index j) -> std::size_t {
+    return static_cast<std::size_t>(std::find(movers.begin(), movers.end(), j) - movers.begin());
+  };
+
+  // The local system's contacts, and the held particles at their far ends
+  // (their velocities read as zero in the loop).
+  std::vector<std::uint32_t> pairs;
+  std::vector<std::size_t> pa, pb;
+  std::vector<Vec3> shear;
+  std::vector<Index> held;
+  std::vector<Vec3> held_v, held_w;
+  auto add_pairs = [&](std::vector<std::uint32_t> ks) {
+    std::sort(ks.begin(), ks.end());
+    ks.erase(std::unique(ks.begin(), ks.end()), ks.end());
+    for (const std::uint32_t k : ks) {
+      if (std::binary_search(pairs.begin(), pairs.end(), k)) continue;
+      const auto at = std::lower_bound(pairs.begin(), pairs.end(), k) - pairs.begin();
+      pairs.insert(pairs.begin() + at, k);
+      pa.insert(pa.begin() + at, slot(neighbors.pi[k]));
+      pb.insert(pb.begin() + at, slot(neighbors.pj[k]));
+      shear.insert(shear.begin() + at, Vec3::Zero());
+      for (const Index j : {neighbors.pi[k], neighbors.pj[k]}) {
+        if (slot(j) < nm || std::find(held.begin(), held.end(), j) != held.end()) continue;
+        held.push_back(j);
+        held_v.push_back(p.vel[j]);
+        held_w.push_back(p.omega[j]);
+        p.vel[j].setZero();
+        p.omega[j].setZero();
+      }
+    }
+  };
+  {
+    std::vector<std::uint32_t> ks;
+    for (const Index k : movers) neighbors.pairs_of(k, ks);
+    add_pairs(std::move(ks));
+  }
+  std::vector<Vec3> inherit_v(nm), inherit_w(nm), f(nm), t(nm);
+  for (std::size_t q = 0; q < nm; ++q) {
+    inherit_v[q] = p.vel[movers[q]];
+    inherit_w[q] = p.omega[movers[q]];
+    p.vel[movers[q]].setZero();
+    p.omega[movers[q]].setZero();
+  }
+  std::vector<Vec3> wshear(boundaries_.size() * nm, Vec3::Zero());
+  WallContacts wc;
+  const detail::PairState st{p.pos.data(), p.vel.data(), p.omega.data(), p.radius.data(), p.inv_mass.data()};
+  const double vlim2 = rel.velocity_limit * rel.velocity_limit;
+  for (int it = 1; it <= rel.iterations; ++it) {
+    for (std::size_t q = 0; q < nm; ++q) {
+      f[q].setZero();
+      t[q].setZero();
+    }
+    for (std::size_t q = 0; q < pairs.size(); ++q) {
+      const std::uint32_t k = pairs[q];
+      ContactResult res;
+      Vec3 nrm;
+      const bool on = rolling
+                          ? detail::eval_pair<true>(law_, st, neighbors.pi[k], neighbors.pj[k], shear[q], dt, res, nrm)
+                          : detail::eval_pair<false>(law_, st, neighbors.pi[k], neighbors.pj[k], shear[q], dt, res, nrm);
+      if (!on) continue;
+      if (pa[q] < nm) {
+        f[pa[q]] += res.force;
+        t[pa[q]] += res.torque_i;
+      }
+      if (pb[q] < nm) {
+        f[pb[q]] -= res.force;
+        t[pb[q]] += res.torque_j;
+      }
+    }
+    for (std::size_t b = 0; b < boundaries_.size(); ++b) {
+      wc.clear();
+      boundaries_[b].impl->detect_some(p, movers, wc);
+      for (std::size_t k = 0; k < wc.size(); ++k) {
+        const std::size_t q = slot(wc.particle[k]);
+        const ContactResult res =
+            detail::eval_wall(boundaries_[b].law, rolling, st, p.mass.data(), wc, k, wshear[b * nm + q], dt);
+        f[q] += res.force;
+        t[q] += res.torque_i;
+      }
+    }
+    for (std::size_t q = 0; q < nm; ++q) {
+      const Index k = movers[q];
+      p.vel[k] += (dt * p.inv_mass[k]) * f[q];
+      p.omega[k] += (dt * p.inv_inertia[k]) * t[q];
+      const double r = p.radius[k];
+      if (p.vel[k].squaredNorm() > vlim2 || r * r * p.omega[k].squaredNorm() > vlim2) {
+        p.vel[k].setZero();
+        p.omega[k].setZero();
+        continue;
+      }
+      p.pos[k] += dt * p.vel[k];
+      if (q < nd) {
+        p.radius[k] = r + (spec[q].final_radius - r) / double(rel.iterations - it + 1);
+        p.update_mass(k);
+      }
+      if (neighbors.beyond_skin(p, k)) {
+        const Index which[1] = {k};
+        const double reach[1] = {q < nd ? std::max(p.radius[k], spec[q].final_radius) : p.radius[k]};
+        const std::size_t before = neighbors.size();
+        neighbors.insert_local(p, which, reach);
+        fit_pair_arrays();
+        std::vector<std::uint32_t> ks;
+        for (std::size_t e = before; e < neighbors.size(); ++e) ks.push_back(static_cast<std::uint32_t>(e));
+        add_pairs(std::move(ks));
+      }
+    }
+  }
+  for (std::size_t q = 0; q < nm; ++q) {
+    const Index k = movers[q];
+    if (q < nd && p.radius[k] != spec[q].final_radius) {
+      p.radius[k] = spec[q].final_radius;  // stopped in the last iteration: the volume is owed exactly
+      p.update_mass(k);
+    }
+    p.vel[k] += inherit_v[q];
+    p.omega[k] += inherit_w[q];
+  }
+  for (std::size_t q = 0; q < held.size(); ++q) {
+    p.vel[held[q]] = held_v[q];
+    p.omega[held[q]] = held_w[q];
+  }
+}
+
+}  // namespace frmdem

@@ -1,0 +1,54 @@
+// One particle pair through the contact law, shared by the force pass and the
+// local passes of breakage so that both evaluate contacts identically.
+#pragma once
+#include <frmdem/contact.hpp>
+#include <frmdem/plugin/boundary.hpp>
+
+#include <cmath>
+
+namespace frmdem::detail {
+
+struct PairState {
+  const Vec3* x;
+  const Vec3* v;
+  const Vec3* w;
+  const double* r;
+  const double* im;
+};
+
+// nrm: unit vector from i to j. False (and history cleared) if i and j do not touch or both are fixed.
+template <bool kRolling>
+[[gnu::always_inline]] inline bool eval_pair(const ContactConstants& c, const PairState& s, Index i, Index j,
+                                             Vec3& shear, double dt, ContactResult& res, Vec3& nrm) {
+  const Vec3 d = s.x[j] - s.x[i];
+  const double rs = s.r[i] + s.r[j];
+  const double d2 = d.squaredNorm();
+  const double minv = s.im[i] + s.im[j];
+  if (d2 >= rs * rs || minv == 0) {
+    shear.setZero();
+    return false;
+  }
+  const double dist = std::sqrt(d2);
+  const double delta = rs - dist;
+  nrm = d / dist;
+  const double ai = s.r[i] - 0.5 * delta, aj = s.r[j] - 0.5 * delta;
+  const Vec3 vrel = s.v[i] - s.v[j] + (ai * s.w[i] + aj * s.w[j]).cross(nrm);
+  const double rstar = s.r[i] * s.r[j] / rs;
+  res = hertz_mindlin<kRolling>(c, nrm, delta, rstar, 1.0 / minv, ai, aj, vrel, s.w[i] - s.w[j], shear, dt);
+  return true;
+}
+
+// Wall contact k of a boundary's batch; the history `shear` is the caller's.
+[[gnu::always_inline]] inline ContactResult eval_wall(const ContactConstants& law, bool rolling, const PairState& s,
+                                                      const double* m, const WallContacts& wc, std::size_t k,
+                                                      Vec3& shear, double dt) {
+  const Index i = wc.particle[k];
+  const double delta = wc.overlap[k];
+  const Vec3 nrm = -wc.normal[k];  // from the particle centre towards the wall
+  const double ai = s.r[i] - 0.5 * delta;
+  const Vec3 vrel = s.v[i] + (ai * s.w[i]).cross(nrm) - wc.wall_velocity[k];
+  return rolling ? hertz_mindlin<true>(law, nrm, delta, s.r[i], m[i], ai, 0.0, vrel, s.w[i], shear, dt)
+                 : hertz_mindlin<false>(law, nrm, delta, s.r[i], m[i], ai, 0.0, vrel, Vec3::Zero(), shear, dt);
+}
+
+}  // namespace frmdem::detail

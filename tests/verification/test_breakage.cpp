@@ -1,0 +1,318 @@
+// The kernel's breakage pipeline: local force and neighbour updates against
+// full recomputation and brute force, volume and mass bookkeeping, the
+// expansion relaxation against the overlap layout, thread independence.
+#include "test_support.hpp"
+
+#include <frmdem/random.hpp>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <set>
+#include <utility>
+
+using namespace frmdem;
+
+namespace {
+
+std::shared_ptr<Layout> layout(const std::string& type, const std::string& yaml = "{}") {
+  auto& reg = test::registry();
+  const auto& info = reg.find(PluginKind::Layout, type).info;
+  return reg.make_layout(type, config::validate(YAML::Load(yaml), info.params, "<test>", type));
+}
+
+std::shared_ptr<Criterion> criterion(const std::string& type, const std::string& yaml = "{}") {
+  auto& reg = test::registry();
+  const auto& info = reg.find(PluginKind::Criterion, type).info;
+  return reg.make_criterion(type, config::validate(YAML::Load(yaml), info.params, "<test>", type));
+}
+
+BreakageSetup setup(const std::string& lay, const std::string& lay_yaml = "{}",
+                    const std::string& crit_yaml = "{}") {
+  BreakageSetup b;
+  b.criterion = criterion("max_contact_force", crit_yaml);
+  b.layout = layout(lay, lay_yaml);
+  b.criterion_name = "max_contact_force";
+  b.layout_name = lay;
+  b.seed = 7;
+  return b;
+}
+
+// Spheres of 0.8-1.2 mm on a 2 mm lattice, overlapping where big ones meet, in
+// a fixed cylinder between two fixed platens: loaded contacts from the first step.
+constexpr double kLattice = 2e-3;
+
+void walls(Simulation& sim, int n_side, int layers, double mu = 0.2) {
+  const double a = kLattice;
+  const double R = 0.5 * a * n_side + 0.2e-3;
+  sim.add_boundary("floor", test::make_boundary("platen", fmt::format("{{point: [0, 0, -1.1 mm], friction: {}}}", mu)));
+  sim.add_boundary("top", test::make_boundary("platen", fmt::format("{{point: [0, 0, {} m], normal: [0, 0, -1], "
+                                                                    "friction: {}}}",
+                                                                    a * layers - 0.9e-3, mu)));
+  sim.add_boundary("wall", test::make_boundary("cylinder", fmt::format("{{radius: {} m, friction: {}}}", R, mu)));
+}
+
+void fill(Simulation& sim, int n_side, int layers, std::uint64_t seed = 3, double mu_wall = 0.2) {
+  const double a = kLattice;
+  walls(sim, n_side, layers, mu_wall);
+  CounterRng rng(seed, 1);
+  for (int z = 0; z < layers; ++z)
+    for (int y = 0; y < n_side; ++y)
+      for (int x = 0; x < n_side; ++x) {
+        const Vec3 c(a * (x - 0.5 * (n_side - 1)), a * (y - 0.5 * (n_side - 1)), a * z);
+        sim.add_particle(test::sphere(c, rng.uniform(0.8e-3, 1.2e-3)));
+      }
+}
+
+double solid(const Particles& p) {
+  double v = 0;
+  for (double r : p.radius) v += 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  return v;
+}
+
+double total_mass(const Particles& p) {
+  double m = 0;
+  for (double x : p.mass) m += x;
+  return m;
+}
+
+// The most loaded particle, by its largest normal contact force.
+Index most_loaded(const Simulation& sim) {
+  const auto& f = sim.max_normal_force();
+  return static_cast<Index>(std::max_element(f.begin(), f.end()) - f.begin());
+}
+
+std::set<std::pair<Id, Id>> touching_pairs_brute(const Particles& p) {
+  std::set<std::pair<Id, Id>> s;
+  for (const auto& pr : brute_force_pairs(p, 0.0)) s.insert(pr);
+  return s;
+}
+
+std::set<std::pair<Id, Id>> listed_pairs(const Simulation& sim) {
+  std::set<std::pair<Id, Id>> s;
+  const auto& p = sim.particles;
+  for (std::size_t k = 0; k < sim.neighbors.size(); ++k) {
+    const Id a = p.id[sim.neighbors.pi[k]], b = p.id[sim.neighbors.pj[k]];
+    s.insert({std::min(a, b), std::max(a, b)});
+  }
+  return s;
+}
+
+// A strength no particle reaches: the tests choose who breaks.
+constexpr const char* kUnbreakable = "{sigma_lim_0: 1e30 Pa}";
+// Grains that break in a loaded lattice; their fragments (< 1.3 mm) do not.
+constexpr const char* kWeak = "{sigma_lim_0: 2 MPa, weibull_modulus: 3, d_lim: 1.3 mm}";
+
+}  // namespace
+
+// Frictionless and without damping, contact forces depend on positions only,
+// so the forces the local update leaves must equal a full pass on the same state.
+TEST(Breakage, LocalForceUpdateEqualsAFullForcePass) {
+  Material m;
+  m.friction = 0;
+  m.restitution = 1;
+  for (const std::string lay : {"dfm", "overlap", "expansion"}) {
+    KernelSettings ks;
+    ks.material = m;
+    Simulation sim(ks);
+    fill(sim, 5, 4, 3, 0.0);
+    sim.set_breakage(setup(lay, "{}", kUnbreakable));
+    sim.init();
+    for (int s = 0; s < 50; ++s) sim.step();
+    // Break three loaded particles, one of them touching a wall.
+    std::vector<FailingParticle> which;
+    const Index i0 = most_loaded(sim);
+    which.push_back({i0, 1, 1});
+    for (Index i = 0; i < sim.particles.size() && which.size() < 3; ++i)
+      if (i != i0 && sim.max_normal_force()[i] > 0 && (i % 7 == 0)) which.push_back({i, 1, 1});
+    const std::size_t n0 = sim.particles.size();
+    ASSERT_EQ(sim.break_particles(which), 3u);
+    ASSERT_EQ(sim.particles.size(), n0 + 3 * 13);
+
+    // The same state, forces from scratch.
+    Simulation ref(ks);
+    walls(ref, 5, 4, 0.0);
+    for (std::size_t i = 0; i < sim.particles.size(); ++i) {
+      ParticleInit p = test::sphere(sim.particles.pos[i], sim.particles.radius[i], sim.particles.vel[i]);
+      p.density = sim.particles.density[i];
+      p.omega = sim.particles.omega[i];
+      ref.add_particle(p);
+    }
+    ref.init();
+    double fscale = 0, worst = 0;
+    for (std::size_t i = 0; i < ref.particles.size(); ++i) fscale = std::max(fscale, ref.particles.force[i].norm());
+    for (std::size_t i = 0; i < ref.particles.size(); ++i) {
+      worst = std::max(worst, (sim.particles.force[i] - ref.particles.force[i]).norm());
+      worst = std::max(worst, 1e-3 * (sim.particles.torque[i] - ref.particles.torque[i]).norm());
+    }
+    EXPECT_LT(worst, 1e-10 * fscale) << lay << ": largest force " << fscale << " N";
+    std::printf("[ measured ] %s: local vs full force pass, worst difference %.3g of the largest force %.4g N\n",
+                lay.c_str(), worst / fscale, fscale);
+  }
+}
+
+// After local insertions the Verlet list must still hold every touching pair,
+// step after step, until the next build.
+TEST(Breakage, NeighbourListHoldsEveryContactAfterLocalInserts) {
+  KernelSettings ks;
+  Simulation sim(ks);
+  fill(sim, 5, 4);
+  sim.set_breakage(setup("expansion", "{}", kUnbreakable));
+  sim.set_local_damping(0.7);
+  sim.init();
+  for (int s = 0; s < 3000; ++s) sim.step();  // calm enough for the list to outlive a few steps
+  sim.set_local_damping(0);
+  const auto builds0 = sim.neighbors.builds();
+  std::vector<FailingParticle> which = {{most_loaded(sim), 1, 1}};
+  sim.break_particles(which);
+  which = {{static_cast<Index>(sim.particles.size() / 3), 1, 1}};
+  sim.break_particles(which);
+  EXPECT_GT(sim.neighbors.size(), sim.neighbors.built_pairs()) << "pairs were added locally";
+  int checked_local = 0;
+  for (int s = 0; s < 300; ++s) {
+    const auto brute = touching_pairs_brute(sim.particles);
+    const auto listed = listed_pairs(sim);
+    for (const auto& pr : brute) ASSERT_TRUE(listed.count(pr)) << "pair " << pr.first << "-" << pr.second << " missing at step " << s;
+    if (sim.neighbors.builds() == builds0) ++checked_local;
+    sim.step();
+  }
+  std::printf("[ measured ] %d steps checked on the locally updated list before the next build\n", checked_local);
+  EXPECT_GE(checked_local, 2) << "the local list was exercised before a rebuild";
+}
+
+// Bookkeeping: the solid volume and mass change by exactly the events' sums.
+TEST(Breakage, VolumeAndMassChangeByTheSumOfTheEvents) {
+  for (const std::string lay : {"dfm", "expansion", "overlap", "mass_scaled"}) {
+    Simulation sim;
+    fill(sim, 5, 4);
+    // Weak grains (1.6-2.4 mm) break from the lattice's initial overlaps; with
+    // d_lim = 1.3 mm their daughters (at most 1.24 mm, grown) never do.
+    sim.set_breakage(setup(lay, "{}", kWeak));
+    const double v0 = solid(sim.particles), m0 = total_mass(sim.particles);
+    sim.init();  // may break already; counted below
+    double dv = 0, dm = 0;
+    std::size_t events = 0;
+    std::vector<BreakageRecord> all;
+    auto count = [&](const std::vector<BreakageRecord>& rs) {
+      for (const auto& r : rs) {
+        dv += r.volume_after - r.volume_before;
+        dm += r.mass_after - r.mass_before;
+        ++events;
+        all.push_back(r);
+      }
+    };
+    sim.bus.subscribe<frmdem::Breakage>([&](const frmdem::Breakage& e) { count(e.sim.breakage_events()); });
+    count(sim.breakage_events());  // the first force pass, in init(), published before anyone listened
+    for (int s = 0; s < 200; ++s) sim.step();
+    ASSERT_GT(events, 10u) << lay;
+    std::size_t small = 0, daughters = 0;
+    for (const auto& r : all) {
+      small += 2 * r.parent_radius < 1.3e-3;
+      daughters += r.generation > 0;
+    }
+    EXPECT_EQ(small, 0u) << "a particle below d_lim broke";
+    EXPECT_EQ(daughters, 0u) << "a daughter (all below d_lim) broke";
+    EXPECT_NEAR((solid(sim.particles) - v0 - dv) / v0, 0.0, 1e-9) << lay;
+    EXPECT_NEAR((total_mass(sim.particles) - m0 - dm) / m0, 0.0, 1e-9) << lay;
+    EXPECT_NEAR(sim.breakage_totals().volume_lost, -dv, 1e-12 * v0);
+    EXPECT_EQ(sim.breakage_totals().events, events);
+    std::printf("[ measured ] %s: %zu events, volume change %.4e m^3 (%.3f %% of the solid), mass change %.4e kg\n",
+                lay.c_str(), events, dv, 100 * dv / v0, dm);
+    if (lay == "dfm" || lay == "mass_scaled") {
+      double parents = 0;  // every event keeps the 52.386 % of its parent that the 14 daughters fill
+      for (const auto& r : all) parents += r.volume_before;
+      EXPECT_NEAR(dv / parents, -(1 - 0.52386), 2e-5) << lay;
+    }
+    if (lay == "expansion" || lay == "overlap") {
+      EXPECT_NEAR(dv / v0, 0.0, 1e-12);
+    }
+    if (lay == "mass_scaled") {
+      EXPECT_NEAR(dm / m0, 0.0, 1e-12);
+    }
+  }
+}
+
+// Table 1 against Li et al.'s overlap layout on the same parent in the same
+// packing: relaxing in local steps leaves the specimen with less kinetic plus
+// elastic energy, and the event injects less.
+TEST(Breakage, ExpansionLeavesLessEnergyThanOverlap) {
+  double left[2] = {0, 0}, injected[2] = {0, 0};
+  const char* names[2] = {"expansion", "overlap"};
+  for (int k = 0; k < 2; ++k) {
+    Simulation sim;
+    fill(sim, 5, 4);
+    sim.set_breakage(setup(names[k], "{}", kUnbreakable));
+    sim.init();
+    for (int s = 0; s < 50; ++s) sim.step();
+    const double before = sim.kinetic_energy() + sim.elastic_energy();
+    const Index i = most_loaded(sim);
+    const double vparent = 4.0 / 3.0 * std::numbers::pi * std::pow(sim.particles.radius[i], 3);
+    std::vector<FailingParticle> which = {{i, 1, 1}};
+    ASSERT_EQ(sim.break_particles(which), 1u);
+    const BreakageRecord& r = sim.breakage_events().back();
+    EXPECT_NEAR(r.volume_after / vparent, 1.0, 0.005) << names[k];
+    left[k] = sim.kinetic_energy() + sim.elastic_energy();
+    injected[k] = (r.kinetic_after + r.elastic_after) - (r.kinetic_before + r.elastic_before);
+    // The event's own balance is the specimen's change.
+    EXPECT_NEAR(injected[k], left[k] - before, 1e-9 * before) << names[k];
+    std::printf("[ measured ] %s: parent %.4g mm; specimen kinetic + elastic %.5e J before, %.5e J left after; "
+                "event injected %.4e J, %d local steps\n",
+                names[k], 2e3 * r.parent_radius, before, left[k], injected[k], r.local_steps);
+  }
+  EXPECT_LT(left[0], left[1]);
+  EXPECT_LT(injected[0], 0.75 * injected[1]);
+}
+
+// Daughters carry lineage and strengths; the parent's id is gone; the time
+// step follows the new smallest radius.
+TEST(Breakage, LineageStrengthAndTimeStep) {
+  Simulation sim;
+  fill(sim, 4, 3);
+  sim.set_breakage(setup("dfm", "{}", kUnbreakable));
+  sim.init();
+  sim.step();
+  const double dt0 = sim.dt(), rmin0 = sim.particles.min_radius();
+  const Index i = most_loaded(sim);
+  const Id pid = sim.particles.id[i];
+  const double R = sim.particles.radius[i];
+  std::vector<FailingParticle> which = {{i, 1, 1}};
+  sim.break_particles(which);
+  const BreakageRecord& r = sim.breakage_events().back();
+  EXPECT_EQ(sim.particles.index_of(pid), kNoIndex);
+  for (int q = 0; q < r.daughters; ++q) {
+    const Index d = sim.particles.index_of(r.first_daughter + q);
+    ASSERT_NE(d, kNoIndex);
+    EXPECT_EQ(sim.particles.parent[d], pid);
+    EXPECT_EQ(sim.particles.generation[d], 1);
+    EXPECT_GT(sim.particles.strength[d], 0);
+  }
+  EXPECT_NEAR(r.min_daughter_radius, 0.230093 * R, 1e-6 * R);
+  const double rd = r.min_daughter_radius;
+  sim.step();
+  // The Rayleigh step is proportional to the smallest radius.
+  EXPECT_DOUBLE_EQ(sim.particles.min_radius(), rd);
+  EXPECT_NEAR(sim.dt() / dt0, rd / rmin0, 1e-12);
+}
+
+// Breakage does not make results depend on the thread count.
+TEST(Breakage, OneAndTwoThreadsAgreeBitForBit) {
+  std::vector<Vec3> pos[2];
+  std::uint64_t events[2] = {0, 0};
+  for (int t = 0; t < 2; ++t) {
+    Simulation sim;
+    fill(sim, 5, 4);
+    sim.set_threads(t + 1);
+    sim.set_breakage(setup("expansion", "{}", kWeak));
+    sim.init();
+    for (int s = 0; s < 300; ++s) sim.step();
+    events[t] = sim.breakage_totals().events;
+    for (std::size_t i = 0; i < sim.particles.size(); ++i) pos[t].push_back(sim.particles.pos[i]);
+  }
+  ASSERT_GT(events[0], 0u);
+  EXPECT_EQ(events[0], events[1]);
+  ASSERT_EQ(pos[0].size(), pos[1].size());
+  for (std::size_t i = 0; i < pos[0].size(); ++i) ASSERT_EQ(pos[0][i], pos[1][i]) << i;
+}
+

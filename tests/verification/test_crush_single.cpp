@@ -1,0 +1,51 @@
+// examples/crush_single.yaml: one sphere with a fixed strength crushed between
+// two platens breaks when its largest contact force reaches sigma_lim A_f.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+TEST(CrushSingle, BreaksAtSigmaLimTimesContactArea) {
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_crush_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  const std::string cmd = "cd '" FRMDEM_SOURCE_DIR "' && '" FRMDEM_BINARY_DIR
+                          "/bin/frmdem' run examples/crush_single.yaml --quiet --out '" +
+                          dir.string() + "' > '" + dir.string() + ".log' 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << "see " << dir.string() << ".log";
+  const auto s = nlohmann::json::parse(std::ifstream(dir / "summary.json"));
+  // By hand: Eqs. 4 and 7 with the file's sigma_lim_0 = 500 MPa, R = 1 mm, theta_0 = 3 deg.
+  const double sin_t = std::sin(3.0 * std::numbers::pi / 180.0);
+  const double f_lim = 500e6 * std::numbers::pi * 1e-6 * sin_t * sin_t;
+  const auto& e = s["breakage"]["first_event"];
+  EXPECT_EQ(s["breakage"]["events"], 1);
+  EXPECT_NEAR(double(e["threshold"]) / f_lim, 1.0, 1e-12);
+  EXPECT_NEAR(double(e["value"]) / f_lim, 1.0, 0.02);
+  // The platen saw the same force one output row before: independent of the criterion's own number.
+  std::ifstream ts(dir / "timeseries.csv");
+  std::string line;
+  std::getline(ts, line);
+  std::vector<std::string> cols;
+  for (std::stringstream ss(line); std::getline(ss, line, ',');) cols.push_back(line);
+  const auto col = std::find(cols.begin(), cols.end(), "top_force_z") - cols.begin();
+  double fz_max = 0;
+  while (std::getline(ts, line)) {
+    std::stringstream ss(line);
+    std::string cell;
+    for (long k = 0; std::getline(ss, cell, ','); ++k)
+      if (k == col) fz_max = std::max(fz_max, std::abs(std::stod(cell)));
+  }
+  EXPECT_NEAR(fz_max / f_lim, 1.0, 0.02) << "largest top platen force in the timeseries";
+  std::printf("[ measured ] F' by hand %.6g N; criterion at breakage %.6g N (%.3f %%); top platen up to %.6g N\n",
+              f_lim, double(e["value"]), 100 * (double(e["value"]) / f_lim - 1), fz_max);
+  fs::remove_all(dir);
+}
