@@ -9,6 +9,8 @@
 
 #include "pair_eval.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -99,10 +101,19 @@ void Simulation::check_breakage() {
   failing_.clear();
   crit.select(BreakageView{particles, max_fn_, stress_, time_}, failing_);
   // Fixed particles are boundary pieces, never grains.
+  const double min_age = breakage_.min_age;
   std::erase_if(failing_, [&](const FailingParticle& f) {
-    return f.index >= particles.size() || (particles.flags[f.index] & (kFlagFixed | kFlagUnbreakable));
+    return f.index >= particles.size() || (particles.flags[f.index] & (kFlagFixed | kFlagUnbreakable)) ||
+           (min_age > 0 && particles.generation[f.index] > 0 && time_ - particles.born[f.index] < min_age);
   });
-  if (!failing_.empty()) break_particles(failing_);
+  if (failing_.empty()) return;
+  // Refuse a cascade before it fills the memory: the run stops with a checkpoint.
+  if (breakage_.max_particles > 0 && particles.size() + 13 * failing_.size() > breakage_.max_particles)
+    throw std::runtime_error(fmt::format(
+        "breakage cascade: {} particles fail at once at {} particles after {} events; more would pass "
+        "breakage.max_particles = {} (daughters breaking again at once: see breakage.min_age)",
+        failing_.size(), particles.size(), totals_.events, breakage_.max_particles));
+  break_particles(failing_);
 }
 
 // Takes the parent's pair contacts off its neighbours (the force pass put them
@@ -194,6 +205,7 @@ std::size_t Simulation::break_particles(std::span<const FailingParticle> which) 
       init.material = material;
       init.parent = par.id;
       init.generation = static_cast<std::uint16_t>(par.generation + 1);
+      init.born = time_;
       Index k;
       if (q == 0) {
         particles.replace(i, init);
@@ -232,7 +244,9 @@ std::size_t Simulation::break_particles(std::span<const FailingParticle> which) 
       rec.local_steps = rel.iterations;
       relax(movers, didx.size(), daughters_, rel);
     }
+    last_overlap_ = 0;
     rec.elastic_after = local_forces(movers);
+    rec.max_overlap_after = last_overlap_;
     for (const Index k : movers) rec.kinetic_after += kinetic(particles, k);
     for (const Index k : didx) {
       rec.volume_after += kFourThirdsPi * std::pow(particles.radius[k], 3);
@@ -341,7 +355,9 @@ double Simulation::local_forces(std::span<const Index> movers) {
     p.torque[a] += res.torque_i;
     p.torque[b] += res.torque_j;
     const double rs = p.radius[a] + p.radius[b];
-    elastic += hertz_energy(law_.e_star, p.radius[a] * p.radius[b] / rs, rs - (p.pos[b] - p.pos[a]).norm());
+    const double delta = rs - (p.pos[b] - p.pos[a]).norm();
+    elastic += hertz_energy(law_.e_star, p.radius[a] * p.radius[b] / rs, delta);
+    last_overlap_ = std::max(last_overlap_, delta / std::min(p.radius[a], p.radius[b]));
   }
   std::vector<Index> sorted(movers.begin(), movers.end());
   std::sort(sorted.begin(), sorted.end());
@@ -381,6 +397,7 @@ double Simulation::local_forces(std::span<const Index> movers) {
       p.force[i] += res.force;
       p.torque[i] += res.torque_i;
       elastic += hertz_energy(b.law.e_star, p.radius[i], scratch_wc_.overlap[k]);
+      last_overlap_ = std::max(last_overlap_, scratch_wc_.overlap[k] / p.radius[i]);
     }
   }
   return elastic;
@@ -391,12 +408,13 @@ double Simulation::local_forces(std::span<const Index> movers) {
 // (movers[nd, ...)) move in local steps sized for the smallest daughter,
 // against the particles beyond and the walls, which are held. Velocities are
 // relative to each mover's motion before the loop (the parent's rigid-body
-// motion for a daughter), given back at the end. Each iteration a mover
-// faster than the limit is stopped (velocity and spin zeroed) and neither
-// moves nor grows; otherwise it translates, and a daughter grows by its
-// remaining growth over the remaining iterations, so that all reach their
-// final radius at the last one. A mover that leaves its skin is
-// re-referenced in the neighbour list, so no contact is missed.
+// motion for a daughter), given back at the end. The daughters grow in
+// I_e equal increments. A mover whose speed passes the limit moves at the
+// limit and then has its velocity and spin zeroed (Table 1 zeroes and skips
+// the move; with the contact forces of a confined fragment that would stop
+// it in every step and leave the full overlap, see docs/validation.md). A
+// mover that leaves its skin is re-referenced in the neighbour list, so no
+// contact is missed.
 void Simulation::relax(std::vector<Index>& movers, std::size_t nd, const std::vector<Daughter>& spec,
                        const Relaxation& rel) {
   Particles& p = particles;
@@ -491,14 +509,19 @@ void Simulation::relax(std::vector<Index>& movers, std::size_t nd, const std::ve
       p.vel[k] += (dt * p.inv_mass[k]) * f[q];
       p.omega[k] += (dt * p.inv_inertia[k]) * t[q];
       const double r = p.radius[k];
-      if (p.vel[k].squaredNorm() > vlim2 || r * r * p.omega[k].squaredNorm() > vlim2) {
+      const double v2 = p.vel[k].squaredNorm();
+      if (v2 > vlim2 || r * r * p.omega[k].squaredNorm() > vlim2) {
+        // Too fast: it moves at the limit along its velocity, then loses all
+        // velocity and spin, so no kinetic energy builds up in the loop.
+        if (v2 > vlim2) p.pos[k] += (dt * rel.velocity_limit / std::sqrt(v2)) * p.vel[k];
+        else p.pos[k] += dt * p.vel[k];
         p.vel[k].setZero();
         p.omega[k].setZero();
-        continue;
+      } else {
+        p.pos[k] += dt * p.vel[k];
       }
-      p.pos[k] += dt * p.vel[k];
       if (q < nd) {
-        p.radius[k] = r + (spec[q].final_radius - r) / double(rel.iterations - it + 1);
+        p.radius[k] = spec[q].radius + (spec[q].final_radius - spec[q].radius) * (double(it) / rel.iterations);
         p.update_mass(k);
       }
       if (neighbors.beyond_skin(p, k)) {
@@ -516,7 +539,7 @@ void Simulation::relax(std::vector<Index>& movers, std::size_t nd, const std::ve
   for (std::size_t q = 0; q < nm; ++q) {
     const Index k = movers[q];
     if (q < nd && p.radius[k] != spec[q].final_radius) {
-      p.radius[k] = spec[q].final_radius;  // stopped in the last iteration: the volume is owed exactly
+      p.radius[k] = spec[q].final_radius;  // exactly, whatever the rounding of the increments
       p.update_mass(k);
     }
     p.vel[k] += inherit_v[q];

@@ -40,6 +40,7 @@ Index Particles::add(const ParticleInit& p) {
   inv_mass.push_back(0);
   inv_inertia.push_back(0);
   strength.push_back(p.strength);
+  born.push_back(p.born);
   material.push_back(p.material);
   generation.push_back(p.generation);
   flags.push_back(p.flags);
@@ -67,6 +68,7 @@ void Particles::replace(Index i, const ParticleInit& p) {
   radius[i] = p.radius;
   density[i] = p.density;
   strength[i] = p.strength;
+  born[i] = p.born;
   material[i] = p.material;
   generation[i] = p.generation;
   flags[i] = p.flags;
@@ -101,6 +103,7 @@ Index Particles::remove(Index i) {
   move_last_into(inv_mass, i);
   move_last_into(inv_inertia, i);
   move_last_into(strength, i);
+  move_last_into(born, i);
   move_last_into(material, i);
   move_last_into(generation, i);
   move_last_into(flags, i);
@@ -127,6 +130,7 @@ void Particles::permute(const std::vector<Index>& perm) {
     std::vector<double> t;
     apply_perm(radius, perm, t); apply_perm(density, perm, t); apply_perm(mass, perm, t);
     apply_perm(inv_mass, perm, t); apply_perm(inv_inertia, perm, t); apply_perm(strength, perm, t);
+    apply_perm(born, perm, t);
   }
   { std::vector<std::uint16_t> t; apply_perm(material, perm, t); apply_perm(generation, perm, t); }
   { std::vector<std::uint32_t> t; apply_perm(flags, perm, t); }
@@ -137,7 +141,7 @@ void Particles::permute(const std::vector<Index>& perm) {
 void Particles::reserve(std::size_t n) {
   pos.reserve(n); pos0.reserve(n); vel.reserve(n); omega.reserve(n); force.reserve(n); torque.reserve(n);
   radius.reserve(n); density.reserve(n); mass.reserve(n); inv_mass.reserve(n); inv_inertia.reserve(n);
-  strength.reserve(n); material.reserve(n); generation.reserve(n); flags.reserve(n); id.reserve(n);
+  strength.reserve(n); born.reserve(n); material.reserve(n); generation.reserve(n); flags.reserve(n); id.reserve(n);
   parent.reserve(n);
   index_of_.reserve(n);
 }

@@ -92,7 +92,7 @@ class RunFolder {
                                    "value", "threshold", "layout", "daughters", "first_daughter_id",
                                    "min_daughter_radius", "volume_before", "volume_after", "mass_before",
                                    "mass_after", "kinetic_before", "kinetic_after", "elastic_before",
-                                   "elastic_after", "energy_change", "local_steps"});
+                                   "elastic_after", "energy_change", "local_steps", "max_overlap_after"});
     }
     csv_ = std::make_unique<io::CsvWriter>(dir_ / "timeseries.csv", columns_);
     if (vtk_) {
@@ -120,7 +120,8 @@ class RunFolder {
                     io::CsvCell(e.first_daughter), io::CsvCell(e.min_daughter_radius), io::CsvCell(e.volume_before),
                     io::CsvCell(e.volume_after), io::CsvCell(e.mass_before), io::CsvCell(e.mass_after),
                     io::CsvCell(e.kinetic_before), io::CsvCell(e.kinetic_after), io::CsvCell(e.elastic_before),
-                    io::CsvCell(e.elastic_after), io::CsvCell(change), io::CsvCell(std::uint64_t(e.local_steps))});
+                    io::CsvCell(e.elastic_after), io::CsvCell(change), io::CsvCell(std::uint64_t(e.local_steps)),
+                    io::CsvCell(e.max_overlap_after)});
     }
   }
 

@@ -381,6 +381,9 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     static const std::vector<ParamSpec> bspec = {
         node("criterion", true, "breakage criterion plugin: {type: max_contact_force, ...}"),
         node("layout", true, "fragment layout plugin: {type: dfm | expansion | overlap | mass_scaled, ...}"),
+        quantity("min_age", "s", "0", "a daughter may break only this long after its creation (0: at once)"),
+        integer("max_particles", "0",
+                "stop the run (a breakage cascade) above this many particles; 0: 50 x the initial count"),
     };
     Params bk = validate(top.node("breakage"), bspec, fname, "breakage");
     YAML::Node rbk;
@@ -403,6 +406,12 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     };
     plugin("criterion", PluginKind::Criterion, spec.criterion_type, spec.criterion_params);
     plugin("layout", PluginKind::Layout, spec.layout_type, spec.layout_params);
+    spec.breakage_min_age = bk.quantity("min_age");
+    spec.breakage_max_particles = static_cast<std::size_t>(bk.integer("max_particles"));
+    if (spec.breakage_min_age < 0) bk.fail("min_age", "min_age must be >= 0");
+    if (bk.integer("max_particles") < 0) bk.fail("max_particles", "max_particles must be >= 0");
+    rbk["min_age"] = spec.breakage_min_age;
+    rbk["max_particles"] = spec.breakage_max_particles;
     resolved["breakage"] = rbk;
   }
   if (top.given("specimen")) {
@@ -597,6 +606,8 @@ std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry
     b.criterion_name = spec.criterion_type;
     b.layout_name = spec.layout_type;
     b.seed = mix64(spec.seed ^ 0x627265616b616765ULL);  // "breakage": apart from the generation streams
+    b.min_age = spec.breakage_min_age;
+    b.max_particles = spec.breakage_max_particles > 0 ? spec.breakage_max_particles : 50 * sim->particles.size();
     sim->set_breakage(std::move(b));
   }
   return sim;

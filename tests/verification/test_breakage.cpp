@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numbers>
 #include <set>
@@ -316,3 +317,41 @@ TEST(Breakage, OneAndTwoThreadsAgreeBitForBit) {
   for (std::size_t i = 0; i < pos[0].size(); ++i) ASSERT_EQ(pos[0][i], pos[1][i]) << i;
 }
 
+
+// An event's cost must not grow with the specimen: the same breakage in a
+// lattice of ~3 000 and of ~30 000 spheres (expansion, the costliest layout).
+TEST(Breakage, EventCostDoesNotGrowWithSpecimenSize) {
+  double per_event[2] = {0, 0};
+  std::size_t sizes[2] = {0, 0};
+  const int sides[2] = {14, 30};
+  const int layers[2] = {15, 33};
+  for (int c = 0; c < 2; ++c) {
+    Simulation sim;
+    fill(sim, sides[c], layers[c]);
+    sim.set_breakage(setup("expansion", "{}", kUnbreakable));
+    sim.init();
+    sim.step();
+    sizes[c] = sim.particles.size();
+    // The same 40 interior lattice sites in both: broken one at a time, each
+    // timed from the call to its return (neighbour, force and relaxation work).
+    std::vector<Index> sites;
+    for (int k = 0; k < 40; ++k) {
+      const int x = 3 + k % 5, y = 3 + (k / 5) % 4, z = 3 + k / 20;
+      sites.push_back(static_cast<Index>((z * sides[c] + y) * sides[c] + x));
+    }
+    double best = 1e300;
+    for (int rep = 0; rep < 3; ++rep) {  // the least disturbed of three batches (noisy machines)
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int k = 0; k < 8; ++k) {
+        std::vector<FailingParticle> which = {{sites[rep * 8 + k], 1, 1}};
+        ASSERT_EQ(sim.break_particles(which), 1u);
+      }
+      best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 8);
+    }
+    per_event[c] = best;
+  }
+  std::printf("[ measured ] one expansion event: %.3g ms at %zu particles, %.3g ms at %zu particles (ratio %.2f)\n",
+              1e3 * per_event[0], sizes[0], 1e3 * per_event[1], sizes[1], per_event[1] / per_event[0]);
+  // O(N) per event would give ~10x here.
+  EXPECT_LT(per_event[1] / per_event[0], 3.0);
+}

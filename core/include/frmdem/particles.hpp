@@ -30,6 +30,7 @@ struct ParticleInit {
   Id parent = kNoId;
   std::uint16_t generation = 0;
   double strength = 0;
+  double born = 0;  // simulated time of creation (daughters: the breakage time)
   std::uint32_t flags = kFlagNone;
   Id id = kNoId;  // kNoId: the container assigns the next free id
 };
@@ -39,7 +40,7 @@ class Particles {
   // Per-particle arrays (public for bulk loops; sizes always equal size()).
   std::vector<Vec3> pos, vel, omega, force, torque;
   std::vector<Vec3> pos0;  // reference position for displacement (the run driver resets it at each stage start)
-  std::vector<double> radius, mass, inv_mass, inv_inertia, density, strength;
+  std::vector<double> radius, mass, inv_mass, inv_inertia, density, strength, born;
   std::vector<std::uint16_t> material, generation;
   std::vector<std::uint32_t> flags;
   std::vector<Id> id, parent;

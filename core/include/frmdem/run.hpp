@@ -65,6 +65,8 @@ struct RunSpec {
   config::Params output;
   std::string criterion_type, layout_type;  // empty: no breakage
   config::Params criterion_params, layout_params;
+  double breakage_min_age = 0;
+  std::size_t breakage_max_particles = 0;
   YAML::Node resolved;  // config.resolved.yaml
 };
 

@@ -42,6 +42,13 @@ struct BreakageSetup {
   std::shared_ptr<Layout> layout;
   std::string criterion_name, layout_name;
   std::uint64_t seed = 0;  // strengths and orientations: keyed by (seed, particle id)
+  // A daughter may break only this long after it was created (0: at once).
+  // The max contact force criterion scales with R^2, so a daughter left in
+  // its parent's force chain fails at once; without a delay one event can
+  // comminute a grain down to d_lim in as many steps as generations.
+  double min_age = 0;
+  // More particles than this stops the run (a breakage cascade), 0: no limit.
+  std::size_t max_particles = 0;
 };
 
 // One parent replaced by its daughters.
@@ -60,6 +67,7 @@ struct BreakageRecord {
   // and the elastic energy of their contacts, pairs among daughters included.
   double kinetic_before = 0, kinetic_after = 0, elastic_before = 0, elastic_after = 0;
   int local_steps = 0;
+  double max_overlap_after = 0;  // largest overlap / smaller radius among the new contacts
 };
 
 struct BreakageTotals {
@@ -209,6 +217,7 @@ class Simulation {
   std::vector<double> max_fn_;
   std::vector<Mat3> stress_;
   std::vector<FailingParticle> failing_;
+  double last_overlap_ = 0;
   std::vector<Daughter> daughters_;
   std::vector<std::uint32_t> scratch_pairs_;
   WallContacts scratch_wc_;
