@@ -178,6 +178,7 @@ class RunFolder {
     o.displacement = true;
     o.angular_velocity = true;
     o.force = true;
+    o.generation = o.parent = o.strength = breakage_;  // lineage of the fragments
     const std::string pf = "vtk/particles_" + base + ".vtp";
     io::write_particles_vtp(dir_ / pf, sim.particles, o);
     particles_pvd_->add(sim.time(), pf);

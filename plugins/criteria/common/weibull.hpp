@@ -18,6 +18,7 @@
 #pragma once
 #include <frmdem/config.hpp>
 #include <frmdem/particles.hpp>
+#include <frmdem/plugin/criterion.hpp>
 #include <frmdem/random.hpp>
 #include <frmdem/types.hpp>
 
@@ -123,5 +124,35 @@ inline double j2(const Mat3& s) {
   const double a = s(0, 0) - s(1, 1), b = s(1, 1) - s(2, 2), c = s(2, 2) - s(0, 0);
   return (a * a + b * b + c * c) / 6.0 + s(0, 1) * s(0, 1) + s(1, 2) * s(1, 2) + s(2, 0) * s(2, 0);
 }
+
+// What the stress criteria share: a Weibull strength, the particle stress as
+// their input, and one scan. Derived::test(symmetric stress, strength,
+// value, threshold) says whether a particle fails and with what measure.
+template <class Derived>
+class StressCriterion : public Criterion {
+ public:
+  explicit StressCriterion(const config::Params& p) : weibull_(p.quantity("sigma_0"), p) {}
+
+  std::uint32_t needs() const override { return kNeedParticleStress; }
+
+  void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) override {
+    weibull_.assign(p, which, seed);
+  }
+
+  void select(const BreakageView& view, std::vector<FailingParticle>& out) override {
+    const Particles& p = view.particles;
+    if (view.stress.size() < p.size()) return;  // the kernel did not accumulate stresses
+    auto& self = static_cast<Derived&>(*this);
+    for (Index i = 0; i < p.size(); ++i) {
+      if (!weibull_.eligible(p, i)) continue;
+      double value = 0, threshold = 0;
+      if (self.test(symmetric_part(view.stress[i]), p.strength[i], value, threshold))
+        out.push_back({i, value, threshold});
+    }
+  }
+
+ private:
+  WeibullStrength weibull_;
+};
 
 }  // namespace frmdem::criteria

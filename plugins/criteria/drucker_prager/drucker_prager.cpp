@@ -20,30 +20,18 @@
 namespace frmdem {
 namespace {
 
-class DruckerPrager final : public Criterion {
+class DruckerPrager final : public criteria::StressCriterion<DruckerPrager> {
  public:
-  explicit DruckerPrager(const config::Params& p) : weibull_(p.quantity("sigma_0"), p), alpha_(p.quantity("alpha")) {}
+  explicit DruckerPrager(const config::Params& p) : StressCriterion(p), alpha_(p.quantity("alpha")) {}
 
-  std::uint32_t needs() const override { return kNeedParticleStress; }
-
-  void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) override {
-    weibull_.assign(p, which, seed);
-  }
-
-  void select(const BreakageView& view, std::vector<FailingParticle>& out) override {
-    const Particles& p = view.particles;
-    if (view.stress.size() < p.size()) return;  // the kernel did not accumulate stresses
-    for (Index i = 0; i < p.size(); ++i) {
-      if (!weibull_.eligible(p, i)) continue;
-      const Mat3 s = criteria::symmetric_part(view.stress[i]);
-      const double tau = std::sqrt(criteria::j2(s));
-      const double limit = p.strength[i] + alpha_ * s.trace();
-      if (tau >= limit) out.push_back({i, tau, limit});
-    }
+  // sqrt(J2) against k + alpha I1 (I1 compression positive: pressure strengthens).
+  bool test(const Mat3& s, double strength, double& value, double& threshold) const {
+    value = std::sqrt(criteria::j2(s));
+    threshold = strength + alpha_ * s.trace();
+    return value >= threshold;
   }
 
  private:
-  criteria::WeibullStrength weibull_;
   double alpha_;
 };
 

@@ -28,42 +28,34 @@
 namespace frmdem {
 namespace {
 
-class MohrCoulomb final : public Criterion {
+class MohrCoulomb final : public criteria::StressCriterion<MohrCoulomb> {
  public:
   explicit MohrCoulomb(const config::Params& p)
-      : weibull_(p.quantity("sigma_0"), p),
+      : StressCriterion(p),
         sin_phi_(std::sin(p.quantity("friction_angle"))),
         cos_phi_(std::cos(p.quantity("friction_angle"))),
         tension_ratio_(p.quantity("tension_cutoff_ratio")) {}
 
-  std::uint32_t needs() const override { return kNeedParticleStress; }
-
-  void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) override {
-    weibull_.assign(p, which, seed);
-  }
-
-  void select(const BreakageView& view, std::vector<FailingParticle>& out) override {
-    const Particles& p = view.particles;
-    if (view.stress.size() < p.size()) return;  // the kernel did not accumulate stresses
-    Eigen::SelfAdjointEigenSolver<Mat3> eig;
-    for (Index i = 0; i < p.size(); ++i) {
-      if (!weibull_.eligible(p, i)) continue;
-      eig.compute(criteria::symmetric_part(view.stress[i]), Eigen::EigenvaluesOnly);
-      const Vec3& ev = eig.eigenvalues();  // ascending
-      const double s1 = ev(2), s3 = ev(0), c = p.strength[i];
-      const double t = tension_ratio_ * c;
-      if (t > 0 && s3 <= -t) {
-        out.push_back({i, -s3, t});
-        continue;
-      }
-      const double limit = 2 * c * cos_phi_ + (s1 + s3) * sin_phi_;
-      if (s1 - s3 >= limit) out.push_back({i, s1 - s3, limit});
+  // Tension cutoff first (-s3 against ratio x c), then the shear line
+  // (s1 - s3 against 2 c cos(phi) + (s1 + s3) sin(phi)).
+  bool test(const Mat3& s, double c, double& value, double& threshold) {
+    eig_.compute(s, Eigen::EigenvaluesOnly);
+    const Vec3& ev = eig_.eigenvalues();  // ascending
+    const double s1 = ev(2), s3 = ev(0);
+    const double t = tension_ratio_ * c;
+    if (t > 0 && s3 <= -t) {
+      value = -s3;
+      threshold = t;
+      return true;
     }
+    value = s1 - s3;
+    threshold = 2 * c * cos_phi_ + (s1 + s3) * sin_phi_;
+    return value >= threshold;
   }
 
  private:
-  criteria::WeibullStrength weibull_;
   double sin_phi_, cos_phi_, tension_ratio_;
+  Eigen::SelfAdjointEigenSolver<Mat3> eig_;
 };
 
 PluginInfo info() {

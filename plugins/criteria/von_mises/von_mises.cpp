@@ -20,28 +20,16 @@
 namespace frmdem {
 namespace {
 
-class VonMises final : public Criterion {
+class VonMises final : public criteria::StressCriterion<VonMises> {
  public:
-  explicit VonMises(const config::Params& p) : weibull_(p.quantity("sigma_0"), p) {}
+  explicit VonMises(const config::Params& p) : StressCriterion(p) {}
 
-  std::uint32_t needs() const override { return kNeedParticleStress; }
-
-  void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) override {
-    weibull_.assign(p, which, seed);
+  // sqrt(3 J2) against the strength.
+  static bool test(const Mat3& s, double strength, double& value, double& threshold) {
+    value = std::sqrt(3.0 * criteria::j2(s));
+    threshold = strength;
+    return value >= threshold;
   }
-
-  void select(const BreakageView& view, std::vector<FailingParticle>& out) override {
-    const Particles& p = view.particles;
-    if (view.stress.size() < p.size()) return;  // the kernel did not accumulate stresses
-    for (Index i = 0; i < p.size(); ++i) {
-      if (!weibull_.eligible(p, i)) continue;
-      const double q = std::sqrt(3.0 * criteria::j2(criteria::symmetric_part(view.stress[i])));
-      if (q >= p.strength[i]) out.push_back({i, q, p.strength[i]});
-    }
-  }
-
- private:
-  criteria::WeibullStrength weibull_;
 };
 
 PluginInfo info() {
