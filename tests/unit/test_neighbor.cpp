@@ -387,8 +387,13 @@ TEST(NeighborScaling, FourTimesTheParticlesCostsLessThanSixTimesTheTime) {
   add_random_particles(small, 10000, 12.0, 0.6, rng);
   add_random_particles(large, 40000, 12.0, 0.6, rng);
   NeighborList a(0.2 * kR0), b(0.2 * kR0);
-  const double t_small = best_build_ms(a, small, 5);
-  const double t_large = best_build_ms(b, large, 5);
+  // Interleaved, best of each: under ctest -j2 another test shares the cores,
+  // and back-to-back batches could give one size the quiet moment and the other the busy one.
+  double t_small = 1e300, t_large = 1e300;
+  for (int r = 0; r < 7; ++r) {
+    t_small = std::min(t_small, best_build_ms(a, small, 1));
+    t_large = std::min(t_large, best_build_ms(b, large, 1));
+  }
   RecordProperty("build_ms_10k", std::to_string(t_small));
   RecordProperty("build_ms_40k", std::to_string(t_large));
   EXPECT_LT(t_large, 6.0 * t_small) << t_small << " ms for 10k, " << t_large << " ms for 40k";
