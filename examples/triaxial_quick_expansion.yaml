@@ -4,6 +4,10 @@
 # strain at inertial number 1e-3, grains breaking by the maximum contact force
 # criterion into expansion-method fragments (volume and mass conserved).
 # Swap `type: expansion` for `type: dfm` to see the 47.6 % volume loss.
+# The README's default run: about 3.5 minutes on 2 cores. To stay quick it
+# breaks only grains of 1 mm and more (d_lim: 1 mm; Table 2's 0.25 d_min
+# lets fragments reach 37 um and the time step fall 9x, docs/validation.md)
+# and lets daughters settle 0.1 ms before they may break again.
 # Run: frmdem run examples/triaxial_quick_expansion.yaml
 name: triaxial_quick_expansion
 seed: 7
@@ -40,7 +44,7 @@ breakage:
     weibull_modulus: 10            # Table 2
     d_0: 2 mm
     theta_0: 3 deg                 # calibration (the paper gives none); see docs/validation.md
-    d_lim_fraction: 0.25           # Table 2: d_lim = 0.25 d_min
+    d_lim: 1 mm                    # Table 2 says 0.25 d_min; 1 mm keeps this quick run quick (see the header)
   layout: {type: expansion}
   min_age: 0.1 ms                  # a daughter waits this long before it may break again
 
