@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -11,6 +12,7 @@
 #include <numbers>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -47,5 +49,51 @@ TEST(CrushSingle, BreaksAtSigmaLimTimesContactArea) {
   EXPECT_NEAR(fz_max / f_lim, 1.0, 0.02) << "largest top platen force in the timeseries";
   std::printf("[ measured ] F' by hand %.6g N; criterion at breakage %.6g N (%.3f %%); top platen up to %.6g N\n",
               f_lim, double(e["value"]), 100 * (double(e["value"]) / f_lim - 1), fz_max);
+  fs::remove_all(dir);
+}
+
+// Swapping the criterion or the layout in the run file is the only change
+// needed: every pair runs crush_single to its first breakage event.
+TEST(CrushSingle, EveryCriterionAndLayoutByTheirNameOnly) {
+  std::ifstream in(FRMDEM_SOURCE_DIR "/examples/crush_single.yaml");
+  std::stringstream buf;
+  buf << in.rdbuf();
+  const std::string base = buf.str();
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_swap_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "data");
+  fs::copy_file(FRMDEM_SOURCE_DIR "/examples/data/single_sphere.xyzr", dir / "data" / "single_sphere.xyzr");
+  // Stress criteria on one sphere between platens: uniaxial, sigma about F 2R / V;
+  // a 2 MPa strength breaks it at a few newtons, like the contact-force case.
+  const std::vector<std::pair<std::string, std::string>> criteria = {
+      {"max_contact_force", "theta_0: 3 deg, scatter: none"},
+      {"von_mises", "sigma_0: 2 MPa, scatter: none"},
+      {"mohr_coulomb", "sigma_0: 1 MPa, scatter: none"},
+      {"drucker_prager", "sigma_0: 1 MPa, scatter: none"}};
+  for (const auto& [crit, params] : criteria) {
+    for (const std::string lay : {"dfm", "expansion", "overlap", "mass_scaled"}) {
+      std::string y = base;
+      const auto a = y.find("breakage:"), b = y.find("protocol:");
+      y.replace(a, b - a,
+                "breakage:\n  criterion: {type: " + crit + ", " + params + "}\n  layout: {type: " + lay + "}\n\n");
+      const fs::path file = dir / (crit + "_" + lay + ".yaml");
+      std::ofstream(file) << y;
+      const fs::path out = dir / (crit + "_" + lay);
+      const std::string cmd = "'" FRMDEM_BINARY_DIR "/bin/frmdem' run '" + file.string() + "' --quiet --out '" +
+                              out.string() + "' > '" + out.string() + ".log' 2>&1";
+      ASSERT_EQ(std::system(cmd.c_str()), 0) << crit << " + " << lay << ": see " << out << ".log";
+      const auto s = nlohmann::json::parse(std::ifstream(out / "summary.json"));
+      EXPECT_EQ(s["breakage"]["events"], 1) << crit << " + " << lay;
+      EXPECT_EQ(s["breakage"]["criterion"], crit);
+      EXPECT_EQ(s["breakage"]["layout"], lay);
+      EXPECT_EQ(s["particles"], 14) << crit << " + " << lay;
+      const double lost = s["breakage"]["volume_loss_fraction"];
+      if (lay == "dfm" || lay == "mass_scaled") {
+        EXPECT_NEAR(lost, 1 - 0.52386, 1e-5) << crit << " + " << lay;
+      } else {
+        EXPECT_NEAR(lost, 0.0, 1e-12) << crit << " + " << lay;
+      }
+    }
+  }
   fs::remove_all(dir);
 }
