@@ -169,8 +169,7 @@ std::size_t Simulation::break_particles(std::span<const FailingParticle> which) 
       b.impl->detect_some(particles, one, scratch_wc_);
       for (std::size_t k = 0; k < scratch_wc_.size(); ++k)
         rec.elastic_before += hertz_energy(b.law.e_star, particles.radius[i], scratch_wc_.overlap[k]);
-      b.shear[i].setZero();
-      b.stamp[i] = 0;
+      b.shear[i].setZero();  // the stamp stays: it tells local_forces the list holds slot i
     }
 
     Parent par;
@@ -365,8 +364,12 @@ double Simulation::local_forces(std::span<const Index> movers) {
     // The boundary's contact list (measurements read it) loses the movers'
     // old contacts and gets their new ones.
     WallContacts& wl = b.contacts;
-    std::size_t keep = 0;
-    for (std::size_t k = 0; k < wl.size(); ++k) {
+    // Only a mover stamped this step can be in the list: most events, away
+    // from the walls, skip the O(wall contacts) compaction.
+    bool listed = false;
+    for (const Index m : movers) listed = listed || b.stamp[m] == step_ + 1;
+    std::size_t keep = listed ? 0 : wl.size();
+    for (std::size_t k = 0; listed && k < wl.size(); ++k) {
       if (std::binary_search(sorted.begin(), sorted.end(), wl.particle[k])) continue;
       wl.particle[keep] = wl.particle[k];
       wl.overlap[keep] = wl.overlap[k];

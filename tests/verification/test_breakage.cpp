@@ -126,8 +126,13 @@ TEST(Breakage, LocalForceUpdateEqualsAFullForcePass) {
     std::vector<FailingParticle> which;
     const Index i0 = most_loaded(sim);
     which.push_back({i0, 1, 1});
+    // One on the floor, so the boundaries' contact lists must be updated too.
+    const auto& floor = sim.wall_contacts(0);
+    ASSERT_GT(floor.size(), 0u);
+    if (floor.particle[0] != i0) which.push_back({floor.particle[0], 1, 1});
     for (Index i = 0; i < sim.particles.size() && which.size() < 3; ++i)
-      if (i != i0 && sim.max_normal_force()[i] > 0 && (i % 7 == 0)) which.push_back({i, 1, 1});
+      if (i != i0 && i != which.back().index && sim.max_normal_force()[i] > 0 && (i % 7 == 0))
+        which.push_back({i, 1, 1});
     const std::size_t n0 = sim.particles.size();
     ASSERT_EQ(sim.break_particles(which), 3u);
     ASSERT_EQ(sim.particles.size(), n0 + 3 * 13);
@@ -149,6 +154,9 @@ TEST(Breakage, LocalForceUpdateEqualsAFullForcePass) {
       worst = std::max(worst, 1e-3 * (sim.particles.torque[i] - ref.particles.torque[i]).norm());
     }
     EXPECT_LT(worst, 1e-10 * fscale) << lay << ": largest force " << fscale << " N";
+    // Measurements read the boundaries' contact lists: they must hold the daughters, not the parents.
+    EXPECT_EQ(sim.wall_contact_count(), ref.wall_contact_count()) << lay;
+    EXPECT_NEAR(sim.elastic_energy() / ref.elastic_energy(), 1.0, 1e-12) << lay;
     std::printf("[ measured ] %s: local vs full force pass, worst difference %.3g of the largest force %.4g N\n",
                 lay.c_str(), worst / fscale, fscale);
   }
