@@ -7,6 +7,9 @@
 # This file and triaxial_expansion.yaml differ only in the layout's `type`.
 # theta_0 is a calibration parameter the paper does not give (docs/user-guide.md, Breakage).
 # Long: fragments shrink the time step; run outside the test suite.
+# STATUS (not yet calibrated): with Table 2's d_lim = 0.25 d_min at 1 MPa the
+# expansion run stops in consolidation on a 95 % overlap after 583 events
+# (fragments of tens of micrometres, G = 0.08 GPa); see docs/validation.md.
 # Run: frmdem run examples/triaxial_dfm.yaml
 name: triaxial_dfm
 seed: 7
