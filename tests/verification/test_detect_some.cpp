@@ -254,26 +254,14 @@ TEST(DetectSome, ServoCylinderWhileTheRadiusMoves) {
 // Checked on the kernel's own particles and on a random cloud of 0.2-1.2 mm
 // spheres strewn across the deformed surface (edge and corner contacts too).
 TEST(DetectSome, MembraneDeformedUnderPressure) {
-  const double rn = 0.0006, a = 2 * std::sqrt(2.0) * rn;
+  const double rn = 0.0006;
   Rng rng(404);
   KernelSettings ks;
   ks.gravity = Vec3::Zero();
   ks.material.local_damping = 0.7;
   ks.material.friction = 0.3;
   Simulation sim(ks);
-  const Vec3 basis[4] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
-  double rho_max = 0, z_max = 0;
-  for (int ix = -4; ix <= 4; ++ix)
-    for (int iy = -4; iy <= 4; ++iy)
-      for (int iz = 0; iz <= 6; ++iz)
-        for (const Vec3& bv : basis) {
-          const Vec3 x = a * (Vec3(ix, iy, iz) + bv) + Vec3(0, 0, rn);
-          if (std::hypot(x.x(), x.y()) > 0.0044 || x.z() > 0.0101) continue;
-          const double r = rn * uniform(rng, 0.9, 1.0);
-          sim.add_particle(sphere(x, r));
-          rho_max = std::max(rho_max, std::hypot(x.x(), x.y()) + r);
-          z_max = std::max(z_max, x.z() + r);
-        }
+  const auto [rho_max, z_max] = test::fcc_membrane_fill(sim, rn, [&] { return rn * uniform(rng, 0.9, 1.0); });
   sim.add_boundary("bottom", test::make_boundary("platen", "{friction: 0.3}"));
   sim.add_boundary("top", test::make_boundary("platen", fmt::format("{{point: [0, 0, {}], normal: [0, 0, -1], "
                                                                      "friction: 0.3, area_from: membrane}}",

@@ -285,7 +285,7 @@ TEST(MembraneBoundary, BinnedDetectEqualsBruteForceOn3000Spheres) {
 // very soft one (the sag tension goes as k^(1/3)).
 TEST(MembraneBoundary, PackingConfinedAt100kPaCarriesThePressureRadially) {
   for (double k : {420.0, 20.0}) {
-  const double rn = 0.0006, a = 2 * std::sqrt(2.0) * rn, p0 = 1e5;
+  const double rn = 0.0006, p0 = 1e5;
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(0, 1);
   KernelSettings ks;
@@ -293,19 +293,7 @@ TEST(MembraneBoundary, PackingConfinedAt100kPaCarriesThePressureRadially) {
   ks.material.local_damping = 0.7;
   ks.material.friction = 0.3;
   Simulation sim(ks);
-  const Vec3 basis[4] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
-  double rho_max = 0, z_max = 0;
-  for (int ix = -4; ix <= 4; ++ix)
-    for (int iy = -4; iy <= 4; ++iy)
-      for (int iz = 0; iz <= 6; ++iz)
-        for (const Vec3& b : basis) {
-          const Vec3 x = a * (Vec3(ix, iy, iz) + b) + Vec3(0, 0, rn);
-          if (std::hypot(x.x(), x.y()) > 0.0044 || x.z() > 0.0101) continue;
-          const double r = rn * (0.9667 + 0.0333 * u(rng));
-          sim.add_particle(sphere(x, r));
-          rho_max = std::max(rho_max, std::hypot(x.x(), x.y()) + r);
-          z_max = std::max(z_max, x.z() + r);
-        }
+  const auto [rho_max, z_max] = test::fcc_membrane_fill(sim, rn, [&] { return rn * (0.9667 + 0.0333 * u(rng)); });
   ASSERT_GT(sim.particles.size(), 300u);
   ASSERT_LT(sim.particles.size(), 700u);
   sim.add_boundary("bottom", test::make_boundary("platen", "{friction: 0.3}"));

@@ -6,7 +6,10 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <memory>
+#include <utility>
 #include <string>
 
 namespace frmdem::test {
@@ -34,6 +37,28 @@ inline ParticleInit sphere(const Vec3& x, double r, const Vec3& v = Vec3::Zero()
   p.radius = r;
   p.density = 2790;
   return p;
+}
+
+// An FCC lattice of spheres (nominal radius rn, radius from radius_of()) in
+// the cylinder rho <= 4.4 mm, 0 <= z <= 10.1 mm, for membrane tests; returns
+// the largest rho + r and z + r reached.
+template <class RadiusOf>
+std::pair<double, double> fcc_membrane_fill(Simulation& sim, double rn, RadiusOf&& radius_of) {
+  const double a = 2 * std::sqrt(2.0) * rn;
+  const Vec3 basis[4] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
+  double rho_max = 0, z_max = 0;
+  for (int ix = -4; ix <= 4; ++ix)
+    for (int iy = -4; iy <= 4; ++iy)
+      for (int iz = 0; iz <= 6; ++iz)
+        for (const Vec3& b : basis) {
+          const Vec3 x = a * (Vec3(ix, iy, iz) + b) + Vec3(0, 0, rn);
+          if (std::hypot(x.x(), x.y()) > 0.0044 || x.z() > 0.0101) continue;
+          const double r = radius_of();
+          sim.add_particle(sphere(x, r));
+          rho_max = std::max(rho_max, std::hypot(x.x(), x.y()) + r);
+          z_max = std::max(z_max, x.z() + r);
+        }
+  return {rho_max, z_max};
 }
 
 inline config::Params controls(const std::string& type, const std::string& yaml) {
