@@ -274,17 +274,20 @@ void Simulation::fit_pair_arrays() {
   pair_tj_.resize(np, Vec3::Zero());
 }
 
+// Every pair with a member in `which`, each once, ascending.
+void Simulation::pairs_touching(std::span<const Index> which, std::vector<std::uint32_t>& out) const {
+  out.clear();
+  for (const Index k : which) neighbors.pairs_of(k, out);
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+}
+
 // Kinetic energy of `which` and the elastic energy of their contacts as the
 // force pass left them (each touching pair once, walls included).
 void Simulation::local_energy(std::span<const Index> which, double& kinetic_sum, double& elastic) {
   const Particles& p = particles;
-  scratch_pairs_.clear();
-  for (const Index k : which) {
-    kinetic_sum += kinetic(p, k);
-    neighbors.pairs_of(k, scratch_pairs_);
-  }
-  std::sort(scratch_pairs_.begin(), scratch_pairs_.end());
-  scratch_pairs_.erase(std::unique(scratch_pairs_.begin(), scratch_pairs_.end()), scratch_pairs_.end());
+  for (const Index k : which) kinetic_sum += kinetic(p, k);
+  pairs_touching(which, scratch_pairs_);
   for (const std::uint32_t k : scratch_pairs_) {
     if (!neighbors.touching[k]) continue;
     const Index a = neighbors.pi[k], b = neighbors.pj[k];
@@ -308,10 +311,7 @@ double Simulation::local_forces(std::span<const Index> movers) {
   Particles& p = particles;
   const Vec3 g = settings_.gravity;
   auto moving = [&](Index j) { return std::find(movers.begin(), movers.end(), j) != movers.end(); };
-  scratch_pairs_.clear();
-  for (const Index k : movers) neighbors.pairs_of(k, scratch_pairs_);
-  std::sort(scratch_pairs_.begin(), scratch_pairs_.end());
-  scratch_pairs_.erase(std::unique(scratch_pairs_.begin(), scratch_pairs_.end()), scratch_pairs_.end());
+  pairs_touching(movers, scratch_pairs_);
   // Take the old contributions off the particles that stay.
   for (const std::uint32_t k : scratch_pairs_) {
     if (!neighbors.touching[k]) continue;
@@ -460,7 +460,7 @@ void Simulation::relax(std::vector<Index>& movers, std::size_t nd, const std::ve
   };
   {
     std::vector<std::uint32_t> ks;
-    for (const Index k : movers) neighbors.pairs_of(k, ks);
+    pairs_touching(movers, ks);
     add_pairs(std::move(ks));
   }
   std::vector<Vec3> inherit_v(nm), inherit_w(nm), f(nm), t(nm);

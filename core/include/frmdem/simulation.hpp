@@ -188,6 +188,7 @@ class Simulation {
   void drop_pairs_of(Index i, double& elastic);
   void local_energy(std::span<const Index> which, double& kinetic, double& elastic);
   void fit_pair_arrays();
+  void pairs_touching(std::span<const Index> which, std::vector<std::uint32_t>& out) const;
   template <bool kRolling, bool kParallel>
   void pair_forces();
   void wall_forces();
