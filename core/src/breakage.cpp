@@ -95,6 +95,8 @@ void Simulation::check_breakage() {
     for (Index i = 0; i < all.size(); ++i) all[i] = i;
     crit.assign_strength(particles, all, breakage_.seed);
     strengths_drawn_ = true;
+    fragments_present_ = std::any_of(particles.generation.begin(), particles.generation.end(),
+                                     [](std::uint16_t g) { return g > 0; });
   }
   const std::uint32_t needs = crit.needs();
   accumulate_needs(needs);
@@ -252,6 +254,7 @@ std::size_t Simulation::break_particles(std::span<const FailingParticle> which) 
       rec.mass_after += particles.mass[k];
     }
     totals_.events += 1;
+    fragments_present_ = true;
     totals_.local_steps += rec.local_steps;
     totals_.volume_lost += rec.volume_before - rec.volume_after;
     totals_.mass_lost += rec.mass_before - rec.mass_after;
@@ -552,6 +555,91 @@ void Simulation::relax(std::vector<Index>& movers, std::size_t nd, const std::ve
     p.vel[held[q]] = held_v[q];
     p.omega[held[q]] = held_w[q];
   }
+}
+
+}  // namespace frmdem
+
+namespace frmdem {
+
+// The smaller of a touching pair is engulfed when it is a fragment whose
+// centre lies inside the other (dist < the other's radius).
+bool Simulation::engulfed_pair(Index a, Index b, double dist) const {
+  const Particles& p = particles;
+  const Index s = p.radius[a] <= p.radius[b] ? a : b;
+  const Index o = s == a ? b : a;
+  return p.generation[s] > 0 && !(p.flags[s] & kFlagFixed) && dist < p.radius[o];
+}
+
+// After the force pass: the fragments pressed past their centre into another
+// grain or beyond a wall. With Table 2's G = 0.08 GPa a fragment of tens of
+// micrometres carries at most a fraction of a newton before that happens,
+// far less than the chain it sits in, and below d_lim it cannot break: it
+// would be swallowed whole and keep pushing with a phantom force.
+void Simulation::find_engulfed() {
+  engulfed_.clear();
+  if (!breakage_.remove_engulfed || !fragments_present_) return;
+  const Particles& p = particles;
+  const std::size_t np = neighbors.size();
+  for (std::size_t k = 0; k < np; ++k) {
+    if (!neighbors.touching[k]) continue;
+    const Index a = neighbors.pi[k], b = neighbors.pj[k];
+    if (p.generation[a] == 0 && p.generation[b] == 0) continue;
+    const double dist = (p.pos[b] - p.pos[a]).norm();
+    if (!engulfed_pair(a, b, dist)) continue;
+    const Index s = p.radius[a] <= p.radius[b] ? a : b;
+    engulfed_.emplace_back(p.id[s], (p.radius[a] + p.radius[b] - dist) / p.radius[s]);
+  }
+  for (const auto& b : boundaries_)
+    for (std::size_t k = 0; k < b.contacts.size(); ++k) {
+      const Index i = b.contacts.particle[k];
+      if (p.generation[i] > 0 && !(p.flags[i] & kFlagFixed) && b.contacts.overlap[k] > p.radius[i])
+        engulfed_.emplace_back(p.id[i], b.contacts.overlap[k] / p.radius[i]);
+    }
+  if (engulfed_.size() < 2) return;
+  // One entry per fragment, its deepest overlap.
+  std::sort(engulfed_.begin(), engulfed_.end(),
+            [](const auto& x, const auto& y) { return x.first != y.first ? x.first < y.first : x.second > y.second; });
+  engulfed_.erase(std::unique(engulfed_.begin(), engulfed_.end(),
+                              [](const auto& x, const auto& y) { return x.first == y.first; }),
+                  engulfed_.end());
+}
+
+// Before the next force pass (positions have drifted one step; the neighbour
+// list is rebuilt right after, carrying history by id): each engulfed
+// fragment leaves with its kinetic energy and the elastic energy of its
+// contacts, booked in a removal record.
+void Simulation::remove_engulfed() {
+  std::vector<Index> gone;
+  for (const auto& [pid, ratio] : engulfed_) {
+    const Index i = particles.index_of(pid);
+    if (i == kNoIndex) continue;
+    BreakageRecord rec;
+    rec.time = time_;
+    rec.step = step_;
+    rec.parent = pid;
+    rec.parent_radius = particles.radius[i];
+    rec.generation = particles.generation[i];
+    rec.value = ratio;
+    rec.threshold = 1;
+    rec.removed = true;
+    rec.volume_before = kFourThirdsPi * std::pow(particles.radius[i], 3);
+    rec.mass_before = particles.mass[i];
+    const Index one[1] = {i};
+    local_energy(one, rec.kinetic_before, rec.elastic_before);
+    totals_.removed += 1;
+    totals_.volume_removed += rec.volume_before;
+    totals_.mass_removed += rec.mass_before;
+    totals_.volume_lost += rec.volume_before;
+    totals_.mass_lost += rec.mass_before;
+    totals_.energy_injected -= rec.kinetic_before + rec.elastic_before;
+    removals_.push_back(rec);
+    gone.push_back(i);
+  }
+  engulfed_.clear();
+  // Swap-and-pop from the highest index down: no index still to go is moved.
+  std::sort(gone.begin(), gone.end(), std::greater<>());
+  for (const Index i : gone) remove_particle(i);
+  if (!gone.empty()) dt_particles_ = 0;  // the smallest radius may have grown
 }
 
 }  // namespace frmdem

@@ -83,7 +83,8 @@ class RunFolder {
       for (const auto& c : SpecimenProbe::columns()) columns_.push_back(c);
     if (breakage_) {
       for (const char* c : {"breakage_events", "unbroken_originals", "fragments", "volume_loss", "volume_loss_fraction",
-                            "mass_loss", "mass_loss_fraction", "breakage_energy", "local_steps", "min_radius"})
+                            "mass_loss", "mass_loss_fraction", "breakage_energy", "local_steps", "min_radius",
+                            "removed_fragments", "removed_volume"})
         columns_.push_back(c);
       set_breakage_reference(sim);
       events_ = std::make_unique<io::CsvWriter>(
@@ -110,14 +111,15 @@ class RunFolder {
   // One line per breakage event of the last force pass.
   void events(const Simulation& sim, const std::string& stage) {
     const BreakageSetup& b = sim.breakage();
-    if (!first_event_ && !sim.breakage_events().empty()) first_event_ = sim.breakage_events().front();
     for (const BreakageRecord& e : sim.breakage_events()) {
+      if (!first_event_ && !e.removed) first_event_ = e;
       const double change = (e.kinetic_after + e.elastic_after) - (e.kinetic_before + e.elastic_before);
       events_->row({io::CsvCell(e.time), io::CsvCell(e.step), io::CsvCell(stage), io::CsvCell(e.parent),
                     io::CsvCell(e.parent_radius), io::CsvCell(std::uint64_t(e.generation)),
-                    io::CsvCell(b.criterion_name), io::CsvCell(e.value), io::CsvCell(e.threshold),
-                    io::CsvCell(b.layout_name), io::CsvCell(std::uint64_t(e.daughters)),
-                    io::CsvCell(e.first_daughter), io::CsvCell(e.min_daughter_radius), io::CsvCell(e.volume_before),
+                    io::CsvCell(e.removed ? std::string("engulfed") : b.criterion_name), io::CsvCell(e.value),
+                    io::CsvCell(e.threshold), io::CsvCell(e.removed ? std::string("removed") : b.layout_name),
+                    io::CsvCell(std::uint64_t(e.daughters)),
+                    (e.removed ? io::CsvCell(std::string()) : io::CsvCell(e.first_daughter)), io::CsvCell(e.min_daughter_radius), io::CsvCell(e.volume_before),
                     io::CsvCell(e.volume_after), io::CsvCell(e.mass_before), io::CsvCell(e.mass_after),
                     io::CsvCell(e.kinetic_before), io::CsvCell(e.kinetic_after), io::CsvCell(e.elastic_before),
                     io::CsvCell(e.elastic_after), io::CsvCell(change), io::CsvCell(std::uint64_t(e.local_steps)),
@@ -166,7 +168,8 @@ class RunFolder {
                          io::CsvCell(std::uint64_t(sim.particles.size() - originals)), io::CsvCell(t.volume_lost),
                          io::CsvCell(solid0_ > 0 ? t.volume_lost / solid0_ : 0.0), io::CsvCell(t.mass_lost),
                          io::CsvCell(mass0_ > 0 ? t.mass_lost / mass0_ : 0.0), io::CsvCell(t.energy_injected),
-                         io::CsvCell(t.local_steps), io::CsvCell(sim.particles.min_radius())});
+                         io::CsvCell(t.local_steps), io::CsvCell(sim.particles.min_radius()), io::CsvCell(t.removed),
+                         io::CsvCell(t.volume_removed)});
     }
     csv_->row(std::span<const io::CsvCell>(r));
   }
@@ -517,7 +520,9 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                                    {"events", bt.events - stage_breakage0.events},
                                    {"volume_lost", bt.volume_lost - stage_breakage0.volume_lost},
                                    {"mass_lost", bt.mass_lost - stage_breakage0.mass_lost},
-                                   {"energy_injected", bt.energy_injected - stage_breakage0.energy_injected}};
+                                   {"energy_injected", bt.energy_injected - stage_breakage0.energy_injected},
+                                   {"removed_fragments", bt.removed - stage_breakage0.removed},
+                                   {"removed_volume", bt.volume_removed - stage_breakage0.volume_removed}};
     }
     if (spec.specimen.given) {
       const SpecimenRow end = probe.measure(*sim);
@@ -584,6 +589,9 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                            {"unbroken_originals", originals},
                            {"fragments", sim->particles.size() - originals},
                            {"max_generation", max_gen},
+                           {"removed_fragments", bt.removed},
+                           {"removed_volume", bt.volume_removed},
+                           {"removed_mass", bt.mass_removed},
                            {"volume_lost", bt.volume_lost},
                            {"volume_loss_fraction", out.initial_solid_volume() > 0 ? bt.volume_lost / out.initial_solid_volume() : 0.0},
                            {"mass_lost", bt.mass_lost},

@@ -384,6 +384,8 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
         quantity("min_age", "s", "0", "a daughter may break only this long after its creation (0: at once)"),
         integer("max_particles", "0",
                 "stop the run (a breakage cascade) above this many particles; 0: 50 x the initial count"),
+        choice("engulfed", {"remove", "keep"}, "remove",
+               "a fragment pressed past its centre into a grain or a wall: removed as fines, or kept"),
     };
     Params bk = validate(top.node("breakage"), bspec, fname, "breakage");
     YAML::Node rbk;
@@ -412,6 +414,8 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     if (bk.integer("max_particles") < 0) bk.fail("max_particles", "max_particles must be >= 0");
     rbk["min_age"] = spec.breakage_min_age;
     rbk["max_particles"] = spec.breakage_max_particles;
+    spec.breakage_remove_engulfed = bk.string("engulfed") == "remove";
+    rbk["engulfed"] = bk.string("engulfed");
     resolved["breakage"] = rbk;
   }
   if (top.given("specimen")) {
@@ -607,6 +611,7 @@ std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry
     b.layout_name = spec.layout_type;
     b.seed = mix64(spec.seed ^ 0x627265616b616765ULL);  // "breakage": apart from the generation streams
     b.min_age = spec.breakage_min_age;
+    b.remove_engulfed = spec.breakage_remove_engulfed;
     b.max_particles = spec.breakage_max_particles > 0 ? spec.breakage_max_particles : 50 * sim->particles.size();
     sim->set_breakage(std::move(b));
   }

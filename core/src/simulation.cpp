@@ -183,6 +183,7 @@ void Simulation::step() {
   for (auto& b : boundaries_) b.impl->advance(info);
   time_ += dt;
   ++step_;
+  if (!engulfed_.empty()) remove_engulfed();
   ensure_neighbors();  // may re-sort the particles: take the array pointers again below
   compute_forces();
   v = particles.vel.data();
@@ -219,7 +220,12 @@ void Simulation::compute_forces() {
   // Before damping: the daughters' and neighbours' forces are corrected
   // locally and then damped like all others.
   events_.clear();
-  if (breakage_active_) check_breakage();
+  events_.insert(events_.end(), removals_.begin(), removals_.end());
+  removals_.clear();
+  if (breakage_active_) {
+    check_breakage();
+    find_engulfed();
+  }
   if (settings_.material.local_damping > 0) local_damping();
   if (bus.wanted<ForcesComputed>()) bus.publish(ForcesComputed{*this});
   if (!events_.empty() && bus.wanted<Breakage>()) bus.publish(Breakage{*this, events_.size()});
@@ -442,15 +448,21 @@ double Simulation::unbalanced_force_ratio() const {
 double Simulation::max_overlap_ratio() const {
   double worst = 0;
   const auto& p = particles;
+  const bool skip_engulfed = breakage_active_ && breakage_.remove_engulfed;
   for (std::size_t k = 0; k < neighbors.size(); ++k) {
     if (!neighbors.touching[k]) continue;
     const Index i = neighbors.pi[k], j = neighbors.pj[k];
-    const double delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
-    worst = std::max(worst, delta / std::min(p.radius[i], p.radius[j]));
+    const double dist = (p.pos[j] - p.pos[i]).norm();
+    if (skip_engulfed && engulfed_pair(i, j, dist)) continue;  // removed before the next force pass
+    worst = std::max(worst, (p.radius[i] + p.radius[j] - dist) / std::min(p.radius[i], p.radius[j]));
   }
   for (const auto& b : boundaries_)
-    for (std::size_t k = 0; k < b.contacts.size(); ++k)
-      worst = std::max(worst, b.contacts.overlap[k] / p.radius[b.contacts.particle[k]]);
+    for (std::size_t k = 0; k < b.contacts.size(); ++k) {
+      const Index i = b.contacts.particle[k];
+      const double r = b.contacts.overlap[k] / p.radius[i];
+      if (skip_engulfed && r > 1 && p.generation[i] > 0 && !(p.flags[i] & kFlagFixed)) continue;
+      worst = std::max(worst, r);
+    }
   return worst;
 }
 

@@ -201,11 +201,17 @@ TEST(Breakage, VolumeAndMassChangeByTheSumOfTheEvents) {
     sim.set_breakage(setup(lay, "{}", kWeak));
     const double v0 = solid(sim.particles), m0 = total_mass(sim.particles);
     sim.init();  // may break already; counted below
-    double dv = 0, dm = 0;
-    std::size_t events = 0;
+    double dv = 0, dm = 0, dv_removed = 0, dm_removed = 0;
+    std::size_t events = 0, removed = 0;
     std::vector<BreakageRecord> all;
     auto count = [&](const std::vector<BreakageRecord>& rs) {
       for (const auto& r : rs) {
+        if (r.removed) {  // an engulfed fragment taken out as fines: in the balance, not an event
+          dv_removed -= r.volume_before;
+          dm_removed -= r.mass_before;
+          ++removed;
+          continue;
+        }
         dv += r.volume_after - r.volume_before;
         dm += r.mass_after - r.mass_before;
         ++events;
@@ -223,12 +229,15 @@ TEST(Breakage, VolumeAndMassChangeByTheSumOfTheEvents) {
     }
     EXPECT_EQ(small, 0u) << "a particle below d_lim broke";
     EXPECT_EQ(daughters, 0u) << "a daughter (all below d_lim) broke";
-    EXPECT_NEAR((solid(sim.particles) - v0 - dv) / v0, 0.0, 1e-9) << lay;
-    EXPECT_NEAR((total_mass(sim.particles) - m0 - dm) / m0, 0.0, 1e-9) << lay;
-    EXPECT_NEAR(sim.breakage_totals().volume_lost, -dv, 1e-12 * v0);
+    EXPECT_NEAR((solid(sim.particles) - v0 - dv - dv_removed) / v0, 0.0, 1e-9) << lay;
+    EXPECT_NEAR((total_mass(sim.particles) - m0 - dm - dm_removed) / m0, 0.0, 1e-9) << lay;
+    EXPECT_NEAR(sim.breakage_totals().volume_lost, -(dv + dv_removed), 1e-12 * v0);
+    EXPECT_NEAR(sim.breakage_totals().volume_removed, -dv_removed, 1e-12 * v0);
     EXPECT_EQ(sim.breakage_totals().events, events);
-    std::printf("[ measured ] %s: %zu events, volume change %.4e m^3 (%.3f %% of the solid), mass change %.4e kg\n",
-                lay.c_str(), events, dv, 100 * dv / v0, dm);
+    EXPECT_EQ(sim.breakage_totals().removed, removed);
+    std::printf("[ measured ] %s: %zu events, volume change %.4e m^3 (%.3f %% of the solid), mass change %.4e kg; "
+                "%zu engulfed fragments removed (%.3f %% of the solid)\n",
+                lay.c_str(), events, dv, 100 * dv / v0, dm, removed, -100 * dv_removed / v0);
     if (lay == "dfm" || lay == "mass_scaled") {
       double parents = 0;  // every event keeps the 52.386 % of its parent that the 14 daughters fill
       for (const auto& r : all) parents += r.volume_before;

@@ -67,6 +67,7 @@ struct RunSpec {
   config::Params criterion_params, layout_params;
   double breakage_min_age = 0;
   std::size_t breakage_max_particles = 0;
+  bool breakage_remove_engulfed = true;
   YAML::Node resolved;  // config.resolved.yaml
 };
 

@@ -49,6 +49,11 @@ struct BreakageSetup {
   double min_age = 0;
   // More particles than this stops the run (a breakage cascade), 0: no limit.
   std::size_t max_particles = 0;
+  // A fragment whose centre lies inside another grain or beyond a wall (with
+  // the paper's soft Hertz contacts a fragment far smaller than its neighbours
+  // is pressed into them by the chain it sits in) is removed as fines before
+  // the next force pass; its volume and mass are booked as a removal record.
+  bool remove_engulfed = true;
 };
 
 // One parent replaced by its daughters.
@@ -68,12 +73,17 @@ struct BreakageRecord {
   double kinetic_before = 0, kinetic_after = 0, elastic_before = 0, elastic_after = 0;
   int local_steps = 0;
   double max_overlap_after = 0;  // largest overlap / smaller radius among the new contacts
+  bool removed = false;          // an engulfed fragment taken out as fines: no daughters, value = overlap / radius
 };
 
 struct BreakageTotals {
   std::uint64_t events = 0, local_steps = 0;
   double volume_lost = 0, mass_lost = 0;  // sums of before - after
   double energy_injected = 0;             // sum of (kinetic + elastic) after - before, J
+  // Engulfed fragments removed as fines (not counted in `events`; their volume
+  // and mass are in volume_lost and mass_lost too).
+  std::uint64_t removed = 0;
+  double volume_removed = 0, mass_removed = 0;
 };
 
 class Simulation {
@@ -180,6 +190,9 @@ class Simulation {
   void compute_forces();
   void accumulate_needs(std::uint32_t needs);
   void check_breakage();
+  void find_engulfed();     // after the force pass: fragments pressed past their centre
+  void remove_engulfed();   // before the next one: takes them out, records them
+  bool engulfed_pair(Index a, Index b, double dist) const;
   // Breakage helpers (breakage.cpp).
   ContactResult wall_contact(BoundarySlot& b, const WallContacts& wc, std::size_t k, bool rolling);
   void relax(std::vector<Index>& movers, std::size_t n_daughters, const std::vector<Daughter>& spec,
@@ -214,6 +227,9 @@ class Simulation {
   BreakageSetup breakage_;
   bool breakage_active_ = false, strengths_drawn_ = false;
   std::vector<BreakageRecord> events_;
+  bool fragments_present_ = false;               // any generation > 0 (the engulfment scan is skipped before)
+  std::vector<std::pair<Id, double>> engulfed_;  // fragments to remove before the next force pass, with overlap / radius
+  std::vector<BreakageRecord> removals_;         // records of the removals of this step, until the force pass
   BreakageTotals totals_;
   std::vector<double> max_fn_;
   std::vector<Mat3> stress_;
