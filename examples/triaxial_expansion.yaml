@@ -5,11 +5,13 @@
 # 1 MPa (change the three `stress` values for 50 kPa ... 2 MPa), sheared to
 # 30 % axial strain at inertial number 1e-3. Fragments by the expansion method (Table 1): volume and mass conserved.
 # This file and triaxial_dfm.yaml differ only in the layout's `type`.
-# theta_0 is a calibration parameter the paper does not give (docs/user-guide.md, Breakage).
-# Long: fragments shrink the time step; run outside the test suite.
-# STATUS (not yet calibrated): with Table 2's d_lim = 0.25 d_min at 1 MPa the
-# expansion run stops in consolidation on a 95 % overlap after 583 events
-# (fragments of tens of micrometres, G = 0.08 GPa); see docs/validation.md.
+# theta_0 = 7 deg is a first calibration at 1 MPa (the paper gives none):
+# tools/calibrate_theta0.py on the unbreakable run triaxial_nobreak_1MPa.yaml
+# puts 38 % of the grains (Table 4's broken originals at 1 MPa) at their
+# strength there; with breakage far fewer originals break (docs/validation.md,
+# "Paper scale with breakage"). Fragments pressed past their centre into a
+# grain are removed as fines (breakage.engulfed, docs/user-guide.md).
+# About 15 minutes on one core of this machine; run outside the test suite.
 # Run: frmdem run examples/triaxial_expansion.yaml
 name: triaxial_expansion
 seed: 7
@@ -45,7 +47,7 @@ breakage:
     sigma_lim_0: 500 MPa           # Table 2
     weibull_modulus: 10            # Table 2
     d_0: 2 mm
-    theta_0: 3 deg                 # calibration (the paper gives none)
+    theta_0: 7 deg                 # first calibration at 1 MPa (see the header)
     d_lim_fraction: 0.25           # Table 2: d_lim = 0.25 d_min
   layout: {type: expansion}
   min_age: 0.1 ms                  # a daughter waits this long before it may break again
@@ -75,4 +77,5 @@ protocol:
     output: {every: 0.25 ms, vtk_every: 10 ms}
 
 output:
-  max_overlap: 0.8               # G = 0.08 GPa at 1 MPa: overlaps reach tens of percent of a radius
+  max_overlap: 1.0               # G = 0.08 GPa at 1 MPa: strong chains press grains a third of a radius deep;
+                                 # only an original pressed past its centre stops the run
