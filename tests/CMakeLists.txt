@@ -30,3 +30,12 @@ endif()
 gtest_discover_tests(frmdem_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 # The CLI tests run the app, the physics tests load the real plugins.
 add_dependencies(frmdem_tests frmdem-cli)
+
+# Every example validates (keys, units, plugins, data files) without running:
+# a key renamed in the code fails here, not in a user's hands.
+file(GLOB example_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/examples/*.yaml)
+foreach(f ${example_files})
+  get_filename_component(name ${f} NAME_WE)
+  add_test(NAME Examples.check.${name} COMMAND $<TARGET_FILE:frmdem-cli> check ${f}
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endforeach()
