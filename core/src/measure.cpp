@@ -87,17 +87,55 @@ double mass_median_diameter(const Particles& p) {
   return 2 * p.radius[order.back()];
 }
 
-std::vector<double> grading_passing(const Particles& p, const std::vector<double>& sizes) {
+std::vector<double> grading_passing(const Particles& p, const std::vector<double>& sizes, double reference_mass) {
   std::vector<double> out(sizes.size(), 0.0);
-  const double total = std::accumulate(p.mass.begin(), p.mass.end(), 0.0);
+  const double present = std::accumulate(p.mass.begin(), p.mass.end(), 0.0);
+  const double total = reference_mass > 0 ? reference_mass : present;
   if (total <= 0) return out;
+  std::vector<std::pair<double, double>> dm(p.size());  // (diameter, mass), by diameter
+  for (std::size_t i = 0; i < p.size(); ++i) dm[i] = {2 * p.radius[i], p.mass[i]};
+  std::sort(dm.begin(), dm.end());
+  const double lost = total - present;  // fines: below every sieve
+  double acc = 0;
+  std::size_t i = 0;
   for (std::size_t k = 0; k < sizes.size(); ++k) {
-    double m = 0;
-    for (std::size_t i = 0; i < p.size(); ++i)
-      if (2 * p.radius[i] <= sizes[k]) m += p.mass[i];
-    out[k] = m / total;
+    if (k > 0 && sizes[k] < sizes[k - 1]) throw std::invalid_argument("grading_passing: sieve sizes must ascend");
+    while (i < dm.size() && dm[i].first <= sizes[k]) acc += dm[i++].second;
+    out[k] = (lost + acc) / total;
   }
   return out;
+}
+
+double breakage_potential(const Particles& p, double reference_mass, double cutoff) {
+  double sum = 0, present = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    present += p.mass[i];
+    const double d = 2 * p.radius[i];
+    if (d > cutoff) sum += p.mass[i] * std::log10(d / cutoff);
+  }
+  const double total = reference_mass > 0 ? reference_mass : present;
+  return total > 0 ? sum / total : 0.0;
+}
+
+std::vector<double> default_sieves(double max_diameter) {
+  std::vector<double> s;
+  for (int k = 0;; ++k) {
+    const double d = 1e-5 * std::pow(10.0, k / 10.0);
+    s.push_back(d);
+    if (d >= max_diameter * (1 - 1e-12)) break;
+  }
+  s.push_back(kHardinCutoff);
+  std::sort(s.begin(), s.end());
+  return s;
+}
+
+std::vector<std::uint64_t> generation_counts(const Particles& p) {
+  std::vector<std::uint64_t> c;
+  for (const auto g : p.generation) {
+    if (g >= c.size()) c.resize(g + 1, 0);
+    ++c[g];
+  }
+  return c;
 }
 
 }  // namespace frmdem

@@ -84,7 +84,7 @@ class RunFolder {
     if (breakage_) {
       for (const char* c : {"breakage_events", "unbroken_originals", "fragments", "volume_loss", "volume_loss_fraction",
                             "mass_loss", "mass_loss_fraction", "breakage_energy", "local_steps", "min_radius",
-                            "removed_fragments", "removed_volume"})
+                            "removed_fragments", "removed_volume", "relative_breakage", "relative_breakage_present"})
         columns_.push_back(c);
       set_breakage_reference(sim);
       events_ = std::make_unique<io::CsvWriter>(
@@ -136,6 +136,57 @@ class RunFolder {
       mass0_ += sim.particles.mass[i];
     }
   }
+  // Grading reference: the packing at the start of the first stage that does
+  // not grow the radii (what breakage, if any, starts from).
+  void set_grading_reference(const Simulation& sim) {
+    grading_mass0_ = 0;
+    for (const double m : sim.particles.mass) grading_mass0_ += m;
+    bp0_ = breakage_potential(sim.particles);
+    sieves_ = default_sieves(2 * sim.particles.max_radius());
+    fs::create_directories(dir_ / "gsd");
+    gsd_index_ = std::make_unique<io::CsvWriter>(
+        dir_ / "gsd" / "index.csv",
+        std::vector<std::string>{"frame", "file", "time", "stage", "particles", "unbroken_originals", "fragments",
+                                 "mass", "breakage_potential", "relative_breakage", "relative_breakage_present"});
+    gsd_generations_ = std::make_unique<io::CsvWriter>(dir_ / "gsd" / "generations.csv",
+                                                       std::vector<std::string>{"frame", "time", "generation", "count"});
+  }
+  bool grading_reference_set() const { return gsd_index_ != nullptr; }
+  // Hardin's B_r against the reference: lost mass as fines (default) or ignored.
+  double relative_breakage(const Simulation& sim, bool lost_as_fines) const {
+    if (!(bp0_ > 0)) return 0;
+    return (bp0_ - breakage_potential(sim.particles, lost_as_fines ? grading_mass0_ : 0)) / bp0_;
+  }
+  double breakage_potential_initial() const { return bp0_; }
+  double grading_reference_mass() const { return grading_mass0_; }
+  std::size_t gsd_frames() const { return gsd_frame_; }
+
+  // One grading curve (percent passing by mass at each sieve), with the
+  // frame's line in gsd/index.csv and its generation counts.
+  void gsd_frame(const Simulation& sim, const std::string& stage) {
+    if (!gsd_index_) return;
+    const std::string name = fmt::format("gsd_{:06d}.csv", gsd_frame_);
+    const auto fines = grading_passing(sim.particles, sieves_, grading_mass0_);
+    const auto present = grading_passing(sim.particles, sieves_);
+    std::string text = fmt::format("# time: {:.17g}\n# stage: {}\nsize,passing,passing_present\n", sim.time(), stage);
+    for (std::size_t k = 0; k < sieves_.size(); ++k)
+      text += fmt::format("{:.9g},{:.9g},{:.9g}\n", sieves_[k], 100 * fines[k], 100 * present[k]);
+    io::write_file_atomic(dir_ / "gsd" / name, text);
+    const auto gens = generation_counts(sim.particles);
+    double mass = 0;
+    for (const double m : sim.particles.mass) mass += m;
+    const std::uint64_t originals = gens.empty() ? 0 : gens[0];
+    gsd_index_->row({io::CsvCell(std::uint64_t(gsd_frame_)), io::CsvCell(name), io::CsvCell(sim.time()),
+                     io::CsvCell(stage), io::CsvCell(std::uint64_t(sim.particles.size())), io::CsvCell(originals),
+                     io::CsvCell(std::uint64_t(sim.particles.size() - originals)), io::CsvCell(mass),
+                     io::CsvCell(breakage_potential(sim.particles, grading_mass0_)),
+                     io::CsvCell(relative_breakage(sim, true)), io::CsvCell(relative_breakage(sim, false))});
+    for (std::size_t g = 0; g < gens.size(); ++g)
+      gsd_generations_->row({io::CsvCell(std::uint64_t(gsd_frame_)), io::CsvCell(sim.time()),
+                             io::CsvCell(std::uint64_t(g)), io::CsvCell(gens[g])});
+    ++gsd_frame_;
+  }
+
   const std::optional<BreakageRecord>& first_event() const { return first_event_; }
   double initial_solid_volume() const { return solid0_; }
   double initial_mass() const { return mass0_; }
@@ -169,7 +220,8 @@ class RunFolder {
                          io::CsvCell(solid0_ > 0 ? t.volume_lost / solid0_ : 0.0), io::CsvCell(t.mass_lost),
                          io::CsvCell(mass0_ > 0 ? t.mass_lost / mass0_ : 0.0), io::CsvCell(t.energy_injected),
                          io::CsvCell(t.local_steps), io::CsvCell(sim.particles.min_radius()), io::CsvCell(t.removed),
-                         io::CsvCell(t.volume_removed)});
+                         io::CsvCell(t.volume_removed), io::CsvCell(relative_breakage(sim, true)),
+                         io::CsvCell(relative_breakage(sim, false))});
     }
     csv_->row(std::span<const io::CsvCell>(r));
   }
@@ -226,6 +278,10 @@ class RunFolder {
   fs::path dir_;
   bool vtk_, breakage_;
   double solid0_ = 0, mass0_ = 0;
+  double grading_mass0_ = 0, bp0_ = 0;
+  std::vector<double> sieves_;
+  std::size_t gsd_frame_ = 0;
+  std::unique_ptr<io::CsvWriter> gsd_index_, gsd_generations_;
   std::unique_ptr<io::CsvWriter> events_;
   std::optional<BreakageRecord> first_event_;
   std::ofstream log_;
@@ -273,7 +329,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   std::vector<SpecimenRow>* shear_log = nullptr;  // rows of the current straining stage, for the summary
   std::vector<SpecimenRow> stage_rows;
   // A stage that ends on a due output would write the same state twice.
-  std::uint64_t last_row = UINT64_MAX, last_frame = UINT64_MAX;
+  std::uint64_t last_row = UINT64_MAX, last_frame = UINT64_MAX, last_gsd = UINT64_MAX;
   sim->bus.subscribe<OutputDue>([&](const OutputDue& e) {
     // Keyed by stage too: a stage's first row repeats the last state of the one before, with strains from zero.
     const std::uint64_t step = e.sim.step_count() * 64 + stage_index % 64;
@@ -285,6 +341,9 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     } else if (e.what == "vtk" && step != last_frame) {
       out.vtk_frame(e.sim, stage_name);
       last_frame = step;
+    } else if (e.what == "gsd" && step != last_gsd) {
+      out.gsd_frame(e.sim, stage_name);
+      last_gsd = step;
     }
   });
   if (sim->breakage_configured())
@@ -329,6 +388,10 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     if (sim->breakage_active() && !breakage_started) {
       breakage_started = true;
       out.set_breakage_reference(*sim);
+    }
+    if (st.grow_void_ratio == 0 && !out.grading_reference_set()) {
+      out.set_grading_reference(*sim);
+      sim->bus.publish(OutputDue{*sim, "gsd"});  // frame 0: the reference grading
     }
     std::uint64_t grow_left = 0;
     double grow_target = 0;
@@ -401,6 +464,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       }
       if (st.vtk_every > 0 && sim->time() >= next_vtk - 1e-12 * st.vtk_every) {
         if (vtk) sim->bus.publish(OutputDue{*sim, "vtk"});
+        sim->bus.publish(OutputDue{*sim, "gsd"});  // grading curves with the frames, VTK or not
         next_vtk += st.vtk_every;
       }
       if (st.max_time > 0 && ts >= st.max_time * (1 - 1e-12)) { reason = "time limit"; break; }
@@ -500,6 +564,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     }
     sim->bus.publish(OutputDue{*sim, "timeseries"});
     if (vtk && (exit_code == 0 || exit_code == 130)) sim->bus.publish(OutputDue{*sim, "vtk"});
+    if (exit_code == 0 || exit_code == 130) sim->bus.publish(OutputDue{*sim, "gsd"});
     const double stage_wall = std::chrono::duration<double>(Clock::now() - stage_wall0).count();
     sim->bus.publish(StageEnd{*sim, si, st.name, reason});
     out.log(fmt::format("stage {} '{}' ends: {} at t = {:.6g} s after {} steps ({:.1f} s wall)", si + 1, st.name,
@@ -575,6 +640,19 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     bounds[sim->boundary_name(k)] = b;
   }
   summary["boundaries"] = bounds;
+  if (out.grading_reference_set()) {
+    nlohmann::json gens = nlohmann::json::array();
+    for (const auto c : generation_counts(sim->particles)) gens.push_back(c);
+    summary["grading"] = {{"cutoff", kHardinCutoff},
+                          {"reference_mass", out.grading_reference_mass()},
+                          {"breakage_potential_initial", out.breakage_potential_initial()},
+                          {"breakage_potential", breakage_potential(sim->particles, out.grading_reference_mass())},
+                          {"relative_breakage", out.relative_breakage(*sim, true)},
+                          {"relative_breakage_present", out.relative_breakage(*sim, false)},
+                          {"generation_counts", gens},
+                          {"frames", out.gsd_frames()},
+                          {"folder", "gsd"}};
+  }
   if (sim->breakage_configured()) {
     const BreakageTotals& bt = sim->breakage_totals();
     std::uint64_t originals = 0;

@@ -49,6 +49,39 @@ TEST(CrushSingle, BreaksAtSigmaLimTimesContactArea) {
   EXPECT_NEAR(fz_max / f_lim, 1.0, 0.02) << "largest top platen force in the timeseries";
   std::printf("[ measured ] F' by hand %.6g N; criterion at breakage %.6g N (%.3f %%); top platen up to %.6g N\n",
               f_lim, double(e["value"]), 100 * (double(e["value"]) / f_lim - 1), fz_max);
+
+  // Grading: one 2 mm grain into the 14 DFM daughters. By hand (DESIGN.md's
+  // radii, 0.074 mm cutoff): B_r 0.63357 with the lost 47.6 % as fines,
+  // 0.30051 with it ignored; the first frame is the reference (B_r 0).
+  EXPECT_EQ(s["breakage"]["removed_fragments"], 0);
+  const auto& g = s["grading"];
+  EXPECT_NEAR(double(g["breakage_potential_initial"]), std::log10(2e-3 / 0.074e-3), 1e-9);
+  EXPECT_NEAR(double(g["relative_breakage"]), 0.63357, 1e-4);
+  EXPECT_NEAR(double(g["relative_breakage_present"]), 0.30051, 1e-4);
+  EXPECT_EQ(g["generation_counts"], nlohmann::json::array({0, 14}));
+  std::ifstream idx(dir / "gsd" / "index.csv");
+  std::vector<std::vector<std::string>> rows;
+  while (std::getline(idx, line)) {
+    rows.emplace_back();
+    for (std::stringstream ss(line); std::getline(ss, line, ',');) rows.back().push_back(line);
+  }
+  ASSERT_GE(rows.size(), 3u) << "header, the reference frame and the end";
+  const auto at = [&](const char* c) { return std::find(rows[0].begin(), rows[0].end(), c) - rows[0].begin(); };
+  EXPECT_EQ(std::stod(rows[1][at("relative_breakage")]), 0.0);
+  EXPECT_NEAR(std::stod(rows.back()[at("relative_breakage")]), double(g["relative_breakage"]), 1e-9);
+  EXPECT_EQ(rows.back()[at("fragments")], "14");
+  // The last curve: every daughter (0.46 and 0.83 mm) passes 1 mm, and 47.6 % (the lost mass) passes 0.074 mm.
+  std::ifstream curve(dir / "gsd" / rows.back()[at("file")]);
+  double at_cutoff = -1, at_1mm = -1;
+  while (std::getline(curve, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == 's') continue;
+    const double size = std::stod(line.substr(0, line.find(',')));
+    const double pass = std::stod(line.substr(line.find(',') + 1));
+    if (std::abs(size - 0.074e-3) < 1e-12) at_cutoff = pass;
+    if (std::abs(size - 1e-3) < 1e-12) at_1mm = pass;
+  }
+  EXPECT_NEAR(at_cutoff, 100 * (1 - 0.52386), 1e-3);
+  EXPECT_NEAR(at_1mm, 100, 1e-9);
   fs::remove_all(dir);
 }
 
