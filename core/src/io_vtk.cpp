@@ -1,5 +1,7 @@
-// VTK output: particles and wall meshes as .vtp, time series as .pvd.
+// VTK output: particles, wall meshes and force chains as .vtp, the section as
+// .vti, time series as .pvd.
 // VTK builds and writes every file; nothing here prints XML by hand.
+#include <frmdem/fields.hpp>
 #include <frmdem/io.hpp>
 #include <frmdem/plugin/boundary.hpp>
 
@@ -9,8 +11,11 @@
 
 #include <vtkCellArray.h>
 #include <vtkDoubleArray.h>
+#include <vtkCellData.h>
 #include <vtkErrorCode.h>
+#include <vtkFieldData.h>
 #include <vtkIdTypeArray.h>
+#include <vtkImageData.h>
 #include <vtkIndent.h>
 #include <vtkPointData.h>
 #include <vtkPoints.h>
@@ -18,6 +23,8 @@
 #include <vtkSmartPointer.h>
 #include <vtkTypeInt32Array.h>
 #include <vtkTypeInt64Array.h>
+#include <vtkTypeUInt8Array.h>
+#include <vtkXMLImageDataWriter.h>
 #include <vtkXMLDataElement.h>
 #include <vtkXMLPolyDataWriter.h>
 #include <vtkXMLUtilities.h>
@@ -83,11 +90,12 @@ vtkSmartPointer<vtkCellArray> uniform_cells(vtkIdType n, vtkIdTypeArray* connect
   return ca;
 }
 
-void write_polydata(const fs::path& path, vtkPolyData* pd, bool binary) {
+template <class Writer>
+void write_xml(const fs::path& path, vtkDataObject* data, bool binary) {
   const fs::path tmp = temp_path_for(path);
-  auto w = vtkSmartPointer<vtkXMLPolyDataWriter>::New();
+  auto w = vtkSmartPointer<Writer>::New();
   w->SetFileName(tmp.c_str());
-  w->SetInputData(pd);
+  w->SetInputData(data);
   w->SetHeaderTypeToUInt64();  // arrays over 4 GB stay readable
   if (binary) {
     w->SetDataModeToAppended();
@@ -103,6 +111,18 @@ void write_polydata(const fs::path& path, vtkPolyData* pd, bool binary) {
     throw FileError(path, 0, fmt::format("VTK could not write '{}': {}", tmp.string(), reason));
   }
   detail::commit_temp(tmp, path);
+}
+
+void write_polydata(const fs::path& path, vtkPolyData* pd, bool binary) {
+  write_xml<vtkXMLPolyDataWriter>(path, pd, binary);
+}
+
+vtkSmartPointer<vtkDoubleArray> one_value(const char* name, double v) {
+  auto a = vtkSmartPointer<vtkDoubleArray>::New();
+  a->SetName(name);
+  a->SetNumberOfTuples(1);
+  a->SetValue(0, v);
+  return a;
 }
 
 }  // namespace
@@ -165,6 +185,59 @@ void write_mesh_vtp(const fs::path& path, const SurfaceMesh& mesh, bool binary) 
   pd->SetPoints(points_of(mesh.points));
   pd->SetPolys(uniform_cells(3, conn));
   write_polydata(path, pd, binary);
+}
+
+void write_force_chains_vtp(const fs::path& path, const ForceChains& fc, bool binary) {
+  const std::size_t nl = fc.size(), np = fc.points.size();
+  for (const std::size_t len : {fc.b.size(), fc.normal_force.size(), fc.tangential_force.size(), fc.strong.size(),
+                                fc.kind.size()})
+    if (len != nl)
+      throw std::invalid_argument(fmt::format("write_force_chains_vtp {}: arrays of {} and {} lines", path.string(),
+                                              nl, len));
+  auto conn = vtkSmartPointer<vtkIdTypeArray>::New();
+  conn->SetNumberOfTuples(static_cast<vtkIdType>(2 * nl));
+  for (std::size_t c = 0; c < nl; ++c) {
+    if (fc.a[c] >= np || fc.b[c] >= np)
+      throw std::invalid_argument(fmt::format("write_force_chains_vtp {}: line {} joins points {} and {} of {}",
+                                              path.string(), c, fc.a[c], fc.b[c], np));
+    conn->SetValue(static_cast<vtkIdType>(2 * c), fc.a[c]);
+    conn->SetValue(static_cast<vtkIdType>(2 * c + 1), fc.b[c]);
+  }
+  auto pd = vtkSmartPointer<vtkPolyData>::New();
+  pd->SetPoints(points_of(fc.points));
+  pd->SetLines(uniform_cells(2, conn));
+  vtkCellData* cd = pd->GetCellData();
+  cd->AddArray(scalar_array<vtkDoubleArray>("normal_force", std::span<const double>(fc.normal_force)));
+  cd->SetActiveScalars("normal_force");  // a Tube filter's radius and the default colouring
+  cd->AddArray(scalar_array<vtkDoubleArray>("tangential_force", std::span<const double>(fc.tangential_force)));
+  cd->AddArray(scalar_array<vtkTypeUInt8Array>("strong", std::span<const std::uint8_t>(fc.strong)));
+  cd->AddArray(scalar_array<vtkTypeUInt8Array>("kind", std::span<const std::uint8_t>(fc.kind)));
+  pd->GetFieldData()->AddArray(one_value("mean_pair_normal_force", fc.mean_pair_normal_force));
+  write_polydata(path, pd, binary);
+}
+
+void write_section_vti(const fs::path& path, const SectionField& s, bool binary) {
+  const std::size_t n = static_cast<std::size_t>(std::max(0, s.nx)) * static_cast<std::size_t>(std::max(0, s.nz));
+  if (s.nx < 1 || s.nz < 1 || s.displacement.size() != n || s.velocity.size() != n || s.weight.size() != n ||
+      s.count.size() != n)
+    throw std::invalid_argument(fmt::format("write_section_vti {}: a {} x {} grid with {} samples", path.string(), s.nx,
+                                            s.nz, s.displacement.size()));
+  auto img = vtkSmartPointer<vtkImageData>::New();
+  img->SetDimensions(s.nx, 1, s.nz);
+  img->SetOrigin(s.x0, s.plane_y, s.z0);
+  img->SetSpacing(s.spacing, s.spacing, s.spacing);
+  vtkPointData* pt = img->GetPointData();  // VTK's point order, x fastest, is the field's i + nx k
+  pt->AddArray(vec3_array("displacement", s.displacement));
+  std::vector<double> mag(n);
+  for (std::size_t c = 0; c < n; ++c) mag[c] = s.displacement[c].norm();
+  pt->AddArray(scalar_array<vtkDoubleArray>("displacement_magnitude", std::span<const double>(mag)));
+  pt->SetActiveScalars("displacement_magnitude");
+  pt->SetActiveVectors("displacement");
+  pt->AddArray(vec3_array("velocity", s.velocity));
+  pt->AddArray(scalar_array<vtkDoubleArray>("weight", std::span<const double>(s.weight)));
+  pt->AddArray(scalar_array<vtkTypeInt32Array>("count", std::span<const std::int32_t>(s.count)));
+  img->GetFieldData()->AddArray(one_value("width", s.width));
+  write_xml<vtkXMLImageDataWriter>(path, img, binary);
 }
 
 // ---- PVD ---------------------------------------------------------------

@@ -25,7 +25,9 @@
 #include <vector>
 
 namespace frmdem {
-struct SurfaceMesh;  // frmdem/plugin/boundary.hpp
+struct SurfaceMesh;   // frmdem/plugin/boundary.hpp
+struct ForceChains;   // frmdem/fields.hpp
+struct SectionField;  // frmdem/fields.hpp
 }
 
 namespace frmdem::io {
@@ -142,6 +144,16 @@ void write_particles_vtp(const std::filesystem::path& path, const Particles& p,
 
 // A wall surface as a .vtp polydata of triangles. Written atomically.
 void write_mesh_vtp(const std::filesystem::path& path, const SurfaceMesh& mesh, bool binary = true);
+
+// Force chains as a .vtp polydata: one line cell per contact, with cell data
+// "normal_force", "tangential_force" (N), "strong" and "kind" (0 pair, 1 wall),
+// and field data "mean_pair_normal_force" (N). Written atomically.
+void write_force_chains_vtp(const std::filesystem::path& path, const ForceChains& fc, bool binary = true);
+
+// The coarse-grained section as a .vti image (nx x 1 x nz samples) with point
+// data "displacement" (3), "displacement_magnitude", "velocity" (3),
+// "weight" (kg) and "count", and field data "width" (m). Written atomically.
+void write_section_vti(const std::filesystem::path& path, const SectionField& s, bool binary = true);
 
 // A ParaView time series (.pvd). Each add() rewrites the file atomically, so
 // it is valid after every step and after an interrupt.
