@@ -1,4 +1,5 @@
 // Driving a validated run through its stages and writing the run folder.
+#include <frmdem/fields.hpp>
 #include <frmdem/io.hpp>
 #include <frmdem/run.hpp>
 #include <frmdem/specimen.hpp>
@@ -64,11 +65,19 @@ void summarise_shear(const std::vector<SpecimenRow>& rows, nlohmann::json& out) 
   }
 }
 
+// What a VTK frame holds besides particles and walls (all off by default).
+struct FrameExtras {
+  bool force_chains = false;
+  bool section = false;
+  SectionSettings section_settings;  // 0: from the mean diameter at the first frame
+  std::optional<std::size_t> lateral;  // the specimen's lateral boundary: its axis carries the section
+};
+
 // Writes a run's files; owns the open streams.
 class RunFolder {
  public:
-  RunFolder(const fs::path& dir, const Simulation& sim, bool vtk, bool specimen)
-      : dir_(dir), vtk_(vtk), breakage_(sim.breakage_configured()) {
+  RunFolder(const fs::path& dir, const Simulation& sim, bool vtk, bool specimen, const FrameExtras& extras = {})
+      : dir_(dir), vtk_(vtk), breakage_(sim.breakage_configured()), extras_(extras) {
     fs::create_directories(dir_);
     if (vtk_) fs::create_directories(dir_ / "vtk");
     log_.open(dir_ / "log.txt", std::ios::trunc);
@@ -98,6 +107,8 @@ class RunFolder {
     if (vtk_) {
       particles_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "particles.pvd");
       if (sim.boundary_count()) walls_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "walls.pvd");
+      if (extras_.force_chains) chains_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "force_chains.pvd");
+      if (extras_.section) section_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "section.pvd");
     }
   }
 
@@ -189,7 +200,45 @@ class RunFolder {
       io::write_mesh_vtp(dir_ / wf, mesh);
       walls_pvd_->add(sim.time(), wf);
     }
+    if (chains_pvd_) {
+      gather_force_chains(sim, chains_);
+      const std::string cf = "vtk/force_chains_" + base + ".vtp";
+      io::write_force_chains_vtp(dir_ / cf, chains_);
+      chains_pvd_->add(sim.time(), cf);
+    }
+    if (section_pvd_) {
+      if (!section_fixed_) fix_section(sim);
+      coarse_grain_section(sim.particles, section_axis_x_, section_plane_y_, extras_.section_settings, section_);
+      const std::string sf = "vtk/section_" + base + ".vti";
+      io::write_section_vti(dir_ / sf, section_, true);
+      section_pvd_->add(sim.time(), sf);
+    }
     (void)stage;
+  }
+
+  // The section's grid and plane are chosen once, at the first frame, so all
+  // frames share them (a breaking specimen's mean diameter keeps falling).
+  void fix_section(const Simulation& sim) {
+    SectionSettings& s = extras_.section_settings;
+    const double d = mean_diameter(sim.particles);
+    if (s.spacing == 0) s.spacing = d;
+    if (s.width == 0) s.width = 2 * d;
+    if (extras_.lateral) {
+      const Vec3 c = sim.boundary(*extras_.lateral).state().position;
+      section_axis_x_ = c.x();
+      section_plane_y_ = c.y();
+    } else if (!sim.particles.empty()) {
+      // No specimen: the middle of the particles' x-y extent.
+      Vec3 lo = sim.particles.pos[0], hi = lo;
+      for (const Vec3& x : sim.particles.pos) { lo = lo.cwiseMin(x); hi = hi.cwiseMax(x); }
+      section_axis_x_ = 0.5 * (lo.x() + hi.x());
+      section_plane_y_ = 0.5 * (lo.y() + hi.y());
+    }
+    section_fixed_ = true;
+    log(fmt::format("section: plane y = {:.6g} m through x = {:.6g} m, spacing {:.4g} m, width {:.4g} m "
+                    "(mean diameter {:.4g} m)",
+                    section_plane_y_, section_axis_x_, s.spacing, s.width, d),
+        false);
   }
 
   // Packing plus contact history: enough to look at and to start from.
@@ -228,8 +277,13 @@ class RunFolder {
   std::ofstream log_;
   std::vector<std::string> columns_;
   std::unique_ptr<io::CsvWriter> csv_;
-  std::unique_ptr<io::PvdSeries> particles_pvd_, walls_pvd_;
+  std::unique_ptr<io::PvdSeries> particles_pvd_, walls_pvd_, chains_pvd_, section_pvd_;
   int frame_ = 0;
+  FrameExtras extras_;
+  ForceChains chains_;    // buffers reused from frame to frame
+  SectionField section_;
+  bool section_fixed_ = false;
+  double section_axis_x_ = 0, section_plane_y_ = 0;
 };
 
 }  // namespace
@@ -256,7 +310,12 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     em << resolved;
     io::write_file_atomic(dir / "config.resolved.yaml", std::string(em.c_str()) + "\n");
   }
-  RunFolder out(dir, *sim, vtk, spec.specimen.given);
+  FrameExtras extras;
+  extras.force_chains = spec.force_chains;
+  extras.section = spec.section;
+  extras.section_settings = {spec.section_spacing, spec.section_width};
+  if (spec.specimen.given) extras.lateral = spec.specimen.lateral;
+  RunFolder out(dir, *sim, vtk, spec.specimen.given, extras);
   SpecimenProbe probe(spec.specimen);
   if (spec.specimen.given) {
     sim->record_pair_forces(true);  // the Love-Weber stress of every row needs them

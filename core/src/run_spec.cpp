@@ -196,11 +196,28 @@ const std::vector<ParamSpec>& output_spec() {
   static const std::vector<ParamSpec> s = [] {
     std::vector<ParamSpec> v = {
         boolean("vtk", "true", "write VTK particle and wall files with .pvd series"),
+        boolean("force_chains", "false", "also write each VTK frame's contacts as lines with their forces"),
+        node("section", false,
+             "also write each VTK frame's displacement and velocity coarse-grained on the central x-z section: "
+             "true or {spacing, width}"),
         quantity("progress_every", "s", "2 s", "wall-clock seconds between progress lines"),
         integer("health_every", "100", "steps between checks for NaN, escaped particles and absurd overlaps"),
         quantity("max_overlap", "", "0.5", "overlap, as a fraction of the smaller radius, that stops the run"),
     };
-    v[1].min = 0; v[2].min = 1; v[3].min = 0.01; v[3].max = 1;
+    v[3].min = 0; v[4].min = 1; v[5].min = 0.01; v[5].max = 1;
+    return v;
+  }();
+  return s;
+}
+
+const std::vector<ParamSpec>& section_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        quantity("spacing", "m", "0", "distance between grid samples (0: the mean particle diameter)"),
+        quantity("width", "m", "0", "coarse-graining width: support radius of the linear-hat weight "
+                                   "(0: twice the mean particle diameter)"),
+    };
+    v[0].min = 0; v[1].min = 0;
     return v;
   }();
   return s;
@@ -544,6 +561,30 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
   }
   spec.output = sub(top, "output", output_spec(), fname, "output");
   resolved["output"] = spec.output.resolved();
+  spec.force_chains = spec.output.boolean("force_chains");
+  if (spec.output.given("section")) {
+    const YAML::Node sn = spec.output.node("section");
+    if (sn.IsMap()) {
+      const Params sp = validate(sn, section_spec(), fname, "output.section");
+      spec.section = true;
+      spec.section_spacing = sp.quantity("spacing");
+      spec.section_width = sp.quantity("width");
+      resolved["output"]["section"] = sp.resolved();
+    } else {
+      bool on = false;
+      if (!sn.IsScalar() || !YAML::convert<bool>::decode(sn, on))
+        fail_at(sn, fname, "output.section must be true, false or a map {spacing, width}");
+      spec.section = on;
+      if (on) resolved["output"]["section"] = validate(YAML::Node(YAML::NodeType::Map), section_spec(), fname,
+                                                       "output.section").resolved();
+    }
+  }
+  if (!spec.section) resolved["output"]["section"] = false;
+  // Frames are written only with vtk: a field asked for without them would silently be missing.
+  if (!spec.output.boolean("vtk")) {
+    if (spec.force_chains) spec.output.fail("force_chains", "force_chains needs `vtk: true` (it is written with each VTK frame)");
+    if (spec.section) spec.output.fail("section", "section needs `vtk: true` (it is written with each VTK frame)");
+  }
   spec.resolved = resolved;
   return spec;
 }

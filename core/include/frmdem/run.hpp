@@ -63,6 +63,10 @@ struct RunSpec {
   std::vector<StageSpec> stages;
   SpecimenSpec specimen;
   config::Params output;
+  bool force_chains = false;      // output.force_chains
+  bool section = false;           // output.section is true or a map
+  double section_spacing = 0;     // m; 0: the mean particle diameter at the first frame
+  double section_width = 0;       // m; 0: twice that diameter
   std::string criterion_type, layout_type;  // empty: no breakage
   config::Params criterion_params, layout_params;
   double breakage_min_age = 0;
