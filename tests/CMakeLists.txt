@@ -36,6 +36,12 @@ add_dependencies(frmdem_tests frmdem-cli)
 file(GLOB example_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/examples/*.yaml)
 foreach(f ${example_files})
   get_filename_component(name ${f} NAME_WE)
-  add_test(NAME Examples.check.${name} COMMAND $<TARGET_FILE:frmdem-cli> check ${f}
-           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  if(name MATCHES "campaign")  # a campaign: its run files are made and validated, nothing runs
+    add_test(NAME Examples.check.${name}
+             COMMAND $<TARGET_FILE:frmdem-cli> campaign ${f} --dry-run --quiet --out ${CMAKE_BINARY_DIR}/example-campaigns/${name}
+             WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  else()
+    add_test(NAME Examples.check.${name} COMMAND $<TARGET_FILE:frmdem-cli> check ${f}
+             WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  endif()
 endforeach()

@@ -1,6 +1,7 @@
-// frmdem command line: run, check, plugins, bench.
+// frmdem command line: run, check, campaign, plugins, bench.
 #include "bench.hpp"
 
+#include <frmdem/campaign.hpp>
 #include <frmdem/config.hpp>
 #include <frmdem/registry.hpp>
 #include <frmdem/run.hpp>
@@ -75,6 +76,16 @@ int main(int argc, char** argv) {
   auto* check = app.add_subcommand("check", "validate a YAML run file without running it");
   check->add_option("file", check_file, "run file (YAML)")->required()->check(CLI::ExistingFile);
 
+  std::string campaign_file, campaign_out;
+  int jobs = 0;
+  auto* campaign = app.add_subcommand("campaign", "run a matrix of runs (pressures x layouts) and compare them");
+  campaign->add_option("file", campaign_file, "campaign file (YAML)")->required()->check(CLI::ExistingFile);
+  campaign->add_option("--out", campaign_out, "campaign folder (default: runs/<file name without extension>)");
+  campaign->add_option("--jobs", jobs, "runs at once (default: cores / threads per run)");
+  bool dry_run = false;
+  campaign->add_flag("--quiet", quiet, "no progress lines");
+  campaign->add_flag("--dry-run", dry_run, "write and validate the run files, run nothing");
+
   std::vector<std::string> plugin_dirs;
   auto* plugins = app.add_subcommand("plugins", "list every plugin found, with its parameters");
   plugins->add_option("--path", plugin_dirs, "extra plugin folders to search first");
@@ -116,6 +127,17 @@ int main(int argc, char** argv) {
       fmt::print("{}: OK ({} particles, {} boundaries, {} stages, time step {:.4g} s)\n", check_file,
                  sim->particles.size(), spec.boundary_names.size(), spec.stages.size(), sim->dt());
       return 0;
+    }
+    if (*campaign) {
+      reg.scan(plugin_search_path(campaign_file));
+      const CampaignSpec spec = load_campaign(campaign_file, reg);
+      CampaignOptions opt;
+      opt.out_dir = campaign_out;
+      opt.jobs = jobs;
+      opt.quiet = quiet;
+      opt.dry_run = dry_run;
+      opt.frmdem_exe = fs::read_symlink("/proc/self/exe");  // each run is this same binary
+      return run_campaign(spec, reg, opt);
     }
     if (*plugins) return cmd_plugins(plugin_dirs);
     if (*bench) {

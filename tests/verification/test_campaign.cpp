@@ -1,0 +1,159 @@
+// `frmdem campaign`: a 2 x 2 matrix (100 and 200 kPa x none, dfm) on a tiny
+// specimen, two runs at once; the derived run files, the comparison tables
+// against the runs' own summaries, the critical-state fit against a least
+// squares done here, resuming without rerunning, and bad input.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+#include <yaml-cpp/yaml.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+int run(const std::string& args, const fs::path& log) {
+  const std::string cmd = "cd '" FRMDEM_SOURCE_DIR "' && '" FRMDEM_BINARY_DIR "/bin/frmdem' " + args + " > '" +
+                          log.string() + "' 2>&1";
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// CSV as rows of cells, header first.
+std::vector<std::vector<std::string>> csv(const fs::path& p) {
+  std::vector<std::vector<std::string>> rows;
+  std::ifstream in(p);
+  for (std::string line; std::getline(in, line);) {
+    rows.emplace_back();
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) rows.back().push_back(c);
+    if (!line.empty() && line.back() == ',') rows.back().push_back("");
+  }
+  return rows;
+}
+
+}  // namespace
+
+TEST(Campaign, RunsTheMatrixComparesAndResumes) {
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_campaign_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  const std::string args = "campaign tests/data/campaign/tiny_campaign.yaml --jobs 2 --quiet --out '" + dir.string() + "'";
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(run(args, dir.string() + ".log"), 0) << slurp(dir.string() + ".log");
+  const double first = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  const std::vector<std::string> labels = {"none_100kPa", "dfm_100kPa", "none_200kPa", "dfm_200kPa"};
+  std::map<std::string, nlohmann::json> sum;
+  for (const auto& l : labels) {
+    const fs::path f = dir / "runs" / l;
+    sum[l] = nlohmann::json::parse(std::ifstream(f / "summary.json"));
+    EXPECT_EQ(sum[l]["status"], "completed") << l;
+    // The derived run file: every protocol stress at the run's pressure, the layout swapped or breakage gone.
+    const YAML::Node y = YAML::LoadFile((f / "run.yaml").string());
+    const std::string want = l.find("200") != std::string::npos ? "200 kPa" : "100 kPa";
+    int stresses = 0;
+    for (const auto& st : y["protocol"])
+      if (st["boundaries"])
+        for (const auto& b : st["boundaries"])
+          if (b.second["stress"]) {
+            EXPECT_EQ(b.second["stress"].as<std::string>(), want) << l;
+            ++stresses;
+          }
+    EXPECT_EQ(stresses, 3) << l;
+    if (l.rfind("none", 0) == 0) {
+      EXPECT_FALSE(y["breakage"]) << l;
+      EXPECT_FALSE(sum[l].contains("breakage"));
+    } else {
+      EXPECT_EQ(y["breakage"]["layout"]["type"].as<std::string>(), "dfm");
+      EXPECT_GT(int(sum[l]["breakage"]["events"]), 0) << l << ": nothing broke, the test shows nothing";
+    }
+    EXPECT_NEAR(double(sum[l]["specimen"]["sigma_3"]), want == "200 kPa" ? 2e5 : 1e5, 1e-6);
+  }
+
+  // Table 3: B_r as each run's summary has it; the unbreakable runs 0.
+  const auto t3 = csv(dir / "comparison" / "table3.csv");
+  ASSERT_EQ(t3.size(), 3u);
+  ASSERT_EQ(t3[0].size(), 5u);  // sigma_3, then B_r and B_r (lost ignored) per layout
+  for (int k = 1; k <= 2; ++k) {
+    const std::string p = k == 1 ? "100kPa" : "200kPa";
+    EXPECT_NEAR(std::stod(t3[k][0]), k * 1e5, 1e-6);
+    EXPECT_NEAR(std::stod(t3[k][1]), 0.0, 1e-12);
+    EXPECT_NEAR(std::stod(t3[k][3]), double(sum["dfm_" + p]["grading"]["relative_breakage"]), 1e-4);
+    EXPECT_NEAR(std::stod(t3[k][4]), double(sum["dfm_" + p]["grading"]["relative_breakage_present"]), 1e-4);
+  }
+  // Table 4: broken = fragments, unbroken = originals left; 366 when nothing breaks.
+  const auto t4 = csv(dir / "comparison" / "table4.csv");
+  ASSERT_EQ(t4.size(), 3u);
+  for (int k = 1; k <= 2; ++k) {
+    const std::string p = k == 1 ? "100kPa" : "200kPa";
+    EXPECT_EQ(t4[k][2], "366");
+    EXPECT_EQ(std::stoi(t4[k][3]), int(sum["dfm_" + p]["breakage"]["fragments"]));
+    EXPECT_EQ(std::stoi(t4[k][4]), int(sum["dfm_" + p]["breakage"]["unbroken_originals"]));
+  }
+  // Critical-state lines: M = sum(p q) / sum(p^2) over the two runs of a layout, worked out here.
+  const auto cs = csv(dir / "comparison" / "csl.csv");
+  ASSERT_EQ(cs.size(), 3u);
+  for (int k = 1; k <= 2; ++k) {
+    const std::string lay = cs[k][0];
+    double spq = 0, spp = 0;
+    for (const std::string p : {"100kPa", "200kPa"}) {
+      const auto& c = sum[lay + "_" + p]["specimen"]["critical_state"];
+      spq += double(c["p"]) * double(c["q"]);
+      spp += double(c["p"]) * double(c["p"]);
+    }
+    EXPECT_EQ(cs[k][1], "2");
+    EXPECT_NEAR(std::stod(cs[k][2]), spq / spp, 1e-6 * spq / spp) << lay;
+    // Two points: the e - (p/p_a)^0.7 line passes through both.
+    EXPECT_NEAR(std::stod(cs[k][6]), 1.0, 1e-9) << lay;
+  }
+  EXPECT_TRUE(fs::exists(dir / "comparison" / "table3.md"));
+  EXPECT_TRUE(fs::exists(dir / "comparison" / "csl.md"));
+
+  // Again: every run completed with the same file, so nothing runs.
+  const auto stamp = fs::last_write_time(dir / "runs" / "dfm_200kPa" / "summary.json");
+  const auto t1 = std::chrono::steady_clock::now();
+  ASSERT_EQ(run(args, dir.string() + ".log"), 0);
+  const double second = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  EXPECT_EQ(fs::last_write_time(dir / "runs" / "dfm_200kPa" / "summary.json"), stamp);
+  EXPECT_LT(second, 0.25 * first);
+  std::printf("[ measured ] 4 runs, 2 at once: %.1f s; resumed with nothing to do: %.2f s\n", first, second);
+  fs::remove_all(dir);
+  fs::remove(dir.string() + ".log");
+}
+
+TEST(Campaign, BadFilesAreErrorsAtTheirLine) {
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_campaign_bad_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  fs::copy_file(FRMDEM_SOURCE_DIR "/tests/data/campaign/tiny_run.yaml", dir / "tiny_run.yaml");
+  auto check = [&](const std::string& text, const std::string& expect) {
+    std::ofstream(dir / "c.yaml") << text;
+    ASSERT_EQ(run("campaign '" + (dir / "c.yaml").string() + "' --quiet --out '" + (dir / "out").string() + "'",
+                  dir / "log"),
+              2)
+        << text;
+    const std::string log = slurp(dir / "log");
+    EXPECT_NE(log.find(expect), std::string::npos) << log;
+    EXPECT_FALSE(fs::exists(dir / "out" / "comparison")) << "nothing may run on bad input";
+  };
+  check("run: tiny_run.yaml\npressures: [100 kPa]\nlayouts: [none, dfn]\n", "c.yaml:3:17:");
+  check("run: tiny_run.yaml\npressures: [100 kPa, 2 m]\nlayouts: [none]\n", "c.yaml:2:");
+  check("run: nothere.yaml\npressures: [100 kPa]\nlayouts: [none]\n", "no run file");
+  check("run: tiny_run.yaml\npresures: [100 kPa]\nlayouts: [none]\n", "did you mean 'pressures'");
+  fs::remove_all(dir);
+}
