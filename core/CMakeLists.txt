@@ -11,7 +11,8 @@ target_include_directories(frmdem PUBLIC
 target_link_libraries(frmdem
   PUBLIC Eigen3::Eigen yaml-cpp Boost::boost Boost::filesystem fmt::fmt nlohmann_json::nlohmann_json
   PRIVATE spdlog::spdlog OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS}
-          VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOXMLParser)
+          VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOXMLParser
+          OpenVDB::openvdb)
 target_compile_definitions(frmdem PRIVATE FRMDEM_VERSION="${PROJECT_VERSION}"
                                           FRMDEM_PLUGIN_RELDIR="../lib/frmdem/plugins")
 install(TARGETS frmdem LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
