@@ -1,0 +1,92 @@
+// Void fields of a sphere packing, built with OpenVDB: a narrow-band level set
+// of the solid (tools::ParticlesToLevelSet), the distance from every void
+// voxel to the nearest solid, a coarse-grained porosity field and the
+// connected components of the void, inside a box or cylinder region.
+//
+// Kept apart from the run driver so it can be tested on arrangements with
+// known answers. Including this header needs OpenVDB's headers; link
+// OpenVDB::openvdb as well when using the grids.
+#pragma once
+#include <frmdem/types.hpp>
+
+#include <openvdb/openvdb.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace frmdem::voids {
+
+struct Region {
+  enum class Shape {
+    Auto,      // the particles' bounding box shrunk by the largest radius (walls are not void)
+    Box,       // lo, hi
+    Cylinder,  // vertical axis through center (x, y), radius, z_min .. z_max
+  };
+  Shape shape = Shape::Auto;
+  Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();
+  Vec3 center = Vec3::Zero();
+  double radius = 0, z_min = 0, z_max = 0;
+};
+
+struct Options {
+  double voxel = 0;       // m; 0: the smallest diameter / 5
+  double cell = 0;        // m, edge of the porosity cells; 0: twice the largest diameter
+  int bins = 50;          // pore-distance histogram bins over [0, largest distance]
+  double half_width = 3;  // narrow band of the written level set, voxels each side
+};
+
+// The voxel lattice a computation will use: index (0, 0, 0) is centred at
+// origin + voxel / 2, and the region's voxels lie in [0, dims - 1].
+struct Plan {
+  double voxel = 0, cell = 0;
+  Vec3 origin = Vec3::Zero();  // lower corner of the region's bounding box
+  std::int64_t dims[3] = {0, 0, 0};
+  double voxels() const { return double(dims[0]) * double(dims[1]) * double(dims[2]); }
+};
+
+// Resolves the defaults and the region's bounds; throws std::invalid_argument
+// on an empty or degenerate region, or on no particles with Shape::Auto.
+Plan plan(std::span<const Vec3> pos, std::span<const double> radius, const Region& region, const Options& options);
+
+struct Stats {
+  double voxel = 0, cell = 0;
+  std::uint64_t region_voxels = 0, solid_voxels = 0, void_voxels = 0;
+  double region_volume = 0;  // region voxels x voxel^3
+  double solid_volume = 0;   // solid voxels (centre inside a sphere) x voxel^3
+  double void_volume = 0;
+  double porosity = 0;  // void / region voxels
+  // Distance from a void voxel centre to the nearest sphere surface (m), over the void voxels.
+  double distance_mean = 0, distance_median = 0, distance_p10 = 0, distance_p25 = 0, distance_p75 = 0,
+         distance_p90 = 0, distance_max = 0;
+  // Void voxels farther from the solid than the exact band (one largest radius + 2 voxels),
+  // whose distance comes from fast sweeping (first-order accurate) instead.
+  std::uint64_t extended_voxels = 0;
+  // Histogram of that distance: bins of equal width over [0, distance_max].
+  std::vector<double> histogram_edges;      // bins + 1 edges
+  std::vector<std::uint64_t> histogram;     // void voxels per bin
+  // Face-connected components of the void voxels.
+  std::uint64_t components = 0;
+  double largest_component_volume = 0;
+  double largest_component_fraction = 0;  // of all void
+};
+
+struct Fields {
+  openvdb::FloatGrid::Ptr level_set;      // "level_set": narrow band, negative inside the spheres
+  openvdb::FloatGrid::Ptr porosity;       // "porosity": void fraction per cell (voxel size = cell)
+  openvdb::FloatGrid::Ptr pore_distance;  // "pore_distance": active on the void voxels of the region
+  Stats stats;
+};
+
+// Calls openvdb::initialize() once; compute() and write_vdb() do it themselves.
+void initialize();
+
+Fields compute(std::span<const Vec3> pos, std::span<const double> radius, const Region& region,
+               const Options& options);
+
+// Writes the three grids; `time` (s) goes into the file's metadata.
+void write_vdb(const std::filesystem::path& file, const Fields& fields, double time);
+
+}  // namespace frmdem::voids
