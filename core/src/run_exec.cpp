@@ -2,6 +2,9 @@
 #include <frmdem/io.hpp>
 #include <frmdem/run.hpp>
 #include <frmdem/specimen.hpp>
+#include <frmdem/voids.hpp>
+
+#include "run_voids.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -217,9 +220,68 @@ class RunFolder {
     io::write_file_atomic(d / "state.yaml", std::string(em.c_str()) + "\n");
   }
 
+  // output.voids: voids/voids.csv gets one row per frame.
+  void enable_voids(const std::pair<voids::Region, voids::Options>& setup) {
+    voids_setup_ = setup;
+    fs::create_directories(dir_ / "voids");
+    voids_csv_ = std::make_unique<io::CsvWriter>(
+        dir_ / "voids" / "voids.csv",
+        std::vector<std::string>{"time", "step", "stage", "file", "voxel", "cell", "region_voxels", "region_volume",
+                                 "solid_volume", "void_volume", "porosity", "pore_distance_mean",
+                                 "pore_distance_median", "pore_distance_p10", "pore_distance_p25",
+                                 "pore_distance_p75", "pore_distance_p90", "pore_distance_max", "extended_voxels",
+                                 "void_components", "largest_component_volume", "largest_component_fraction"});
+  }
+
+  void voids_frame(const Simulation& sim, const std::string& stage) {
+    if (!voids_csv_) return;
+    const auto t0 = Clock::now();
+    const Particles& p = sim.particles;
+    const auto& [region, options] = voids_setup_;
+    try {
+      // The default voxel follows the smallest fragment: refuse a frame that would not fit in memory.
+      const voids::Plan pl = voids::plan(p.pos, p.radius, region, options);
+      if (pl.voxels() > kMaxVoidVoxels)
+        throw std::invalid_argument(fmt::format("{:.3g} voxels of {:.4g} m, more than {:.0e}", pl.voxels(), pl.voxel,
+                                                kMaxVoidVoxels));
+    } catch (const std::invalid_argument& e) {
+      log(fmt::format("voids: no frame at t = {:.6g} s: {}", sim.time(), e.what()), true);
+      return;
+    }
+    const voids::Fields f = voids::compute(p.pos, p.radius, region, options);
+    const voids::Stats& s = f.stats;
+    const std::string base = fmt::format("{:06d}", voids_frame_++);
+    const std::string file = "voids/voids_" + base + ".vdb";
+    voids::write_vdb(dir_ / file, f, sim.time());
+    {
+      io::CsvWriter hist(dir_ / "voids" / ("pore_distance_" + base + ".csv"),
+                         {"distance_lo", "distance_hi", "voxels", "fraction"});
+      for (std::size_t b = 0; b < s.histogram.size(); ++b)
+        hist.row({io::CsvCell(s.histogram_edges[b]), io::CsvCell(s.histogram_edges[b + 1]),
+                  io::CsvCell(s.histogram[b]),
+                  io::CsvCell(s.void_voxels ? double(s.histogram[b]) / double(s.void_voxels) : 0.0)});
+    }
+    voids_csv_->row({io::CsvCell(sim.time()), io::CsvCell(sim.step_count()), io::CsvCell(stage), io::CsvCell(file),
+                     io::CsvCell(s.voxel), io::CsvCell(s.cell), io::CsvCell(s.region_voxels),
+                     io::CsvCell(s.region_volume), io::CsvCell(s.solid_volume), io::CsvCell(s.void_volume),
+                     io::CsvCell(s.porosity), io::CsvCell(s.distance_mean), io::CsvCell(s.distance_median),
+                     io::CsvCell(s.distance_p10), io::CsvCell(s.distance_p25), io::CsvCell(s.distance_p75),
+                     io::CsvCell(s.distance_p90), io::CsvCell(s.distance_max), io::CsvCell(s.extended_voxels),
+                     io::CsvCell(s.components), io::CsvCell(s.largest_component_volume),
+                     io::CsvCell(s.largest_component_fraction)});
+    log(fmt::format("{} at t = {:.6g} s: porosity {:.4f}, {} void component(s), largest {:.4f} of the void, "
+                    "{:.3g} voxels, {:.1f} s",
+                    file, sim.time(), s.porosity, s.components, s.largest_component_fraction,
+                    double(s.region_voxels), std::chrono::duration<double>(Clock::now() - t0).count()),
+        false);
+  }
+
   const fs::path& dir() const { return dir_; }
 
  private:
+  std::pair<voids::Region, voids::Options> voids_setup_;
+  std::unique_ptr<io::CsvWriter> voids_csv_;
+  int voids_frame_ = 0;
   fs::path dir_;
   bool vtk_, breakage_;
   double solid0_ = 0, mass0_ = 0;
@@ -257,6 +319,9 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     io::write_file_atomic(dir / "config.resolved.yaml", std::string(em.c_str()) + "\n");
   }
   RunFolder out(dir, *sim, vtk, spec.specimen.given);
+  const bool voids_on = spec.output.given("voids");  // nothing is computed unless asked for
+  const double voids_every = voids_on ? spec.voids.quantity("every") : 0;
+  if (voids_on) out.enable_voids(voids_setup(spec));
   SpecimenProbe probe(spec.specimen);
   if (spec.specimen.given) {
     sim->record_pair_forces(true);  // the Love-Weber stress of every row needs them
@@ -270,7 +335,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   std::vector<SpecimenRow>* shear_log = nullptr;  // rows of the current straining stage, for the summary
   std::vector<SpecimenRow> stage_rows;
   // A stage that ends on a due output would write the same state twice.
-  std::uint64_t last_row = UINT64_MAX, last_frame = UINT64_MAX;
+  std::uint64_t last_row = UINT64_MAX, last_frame = UINT64_MAX, last_voids = UINT64_MAX;
   sim->bus.subscribe<OutputDue>([&](const OutputDue& e) {
     // Keyed by stage too: a stage's first row repeats the last state of the one before, with strains from zero.
     const std::uint64_t step = e.sim.step_count() * 64 + stage_index % 64;
@@ -282,6 +347,9 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     } else if (e.what == "vtk" && step != last_frame) {
       out.vtk_frame(e.sim, stage_name);
       last_frame = step;
+    } else if (e.what == "voids" && step != last_voids) {
+      out.voids_frame(e.sim, stage_name);
+      last_voids = step;
     }
   });
   if (sim->breakage_configured())
@@ -376,7 +444,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     const auto stage_wall0 = Clock::now();
     const double out_every = st.output_every > 0 ? st.output_every : (st.max_time > 0 ? st.max_time / 100 : 0);
     const std::uint64_t out_steps = out_every > 0 ? 0 : std::max<std::uint64_t>(1, st.max_steps / 100);
-    double next_out = t0, next_vtk = t0;
+    double next_out = t0, next_vtk = t0, next_voids = t0;
     std::uint64_t next_out_step = s0;
     auto last_progress = Clock::now();
     std::string reason;
@@ -399,6 +467,10 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       if (st.vtk_every > 0 && sim->time() >= next_vtk - 1e-12 * st.vtk_every) {
         if (vtk) sim->bus.publish(OutputDue{*sim, "vtk"});
         next_vtk += st.vtk_every;
+      }
+      if (voids_every > 0 && sim->time() >= next_voids - 1e-12 * voids_every) {
+        sim->bus.publish(OutputDue{*sim, "voids"});
+        next_voids += voids_every;
       }
       if (st.max_time > 0 && ts >= st.max_time * (1 - 1e-12)) { reason = "time limit"; break; }
       if (st.max_steps > 0 && ns >= st.max_steps) { reason = "step limit"; break; }
@@ -497,6 +569,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     }
     sim->bus.publish(OutputDue{*sim, "timeseries"});
     if (vtk && (exit_code == 0 || exit_code == 130)) sim->bus.publish(OutputDue{*sim, "vtk"});
+    if (voids_on && (exit_code == 0 || exit_code == 130)) sim->bus.publish(OutputDue{*sim, "voids"});
     const double stage_wall = std::chrono::duration<double>(Clock::now() - stage_wall0).count();
     sim->bus.publish(StageEnd{*sim, si, st.name, reason});
     out.log(fmt::format("stage {} '{}' ends: {} at t = {:.6g} s after {} steps ({:.1f} s wall)", si + 1, st.name,

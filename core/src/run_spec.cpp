@@ -4,6 +4,8 @@
 #include <frmdem/random.hpp>
 #include <frmdem/run.hpp>
 
+#include "run_voids.hpp"
+
 #include <fmt/format.h>
 #include <omp.h>
 
@@ -199,10 +201,40 @@ const std::vector<ParamSpec>& output_spec() {
         quantity("progress_every", "s", "2 s", "wall-clock seconds between progress lines"),
         integer("health_every", "100", "steps between checks for NaN, escaped particles and absurd overlaps"),
         quantity("max_overlap", "", "0.5", "overlap, as a fraction of the smaller radius, that stops the run"),
+        node("voids", false, "void fields with OpenVDB (level set, porosity, pore distance): {every, voxel, cell, ...}"),
     };
     v[1].min = 0; v[2].min = 1; v[3].min = 0.01; v[3].max = 1;
     return v;
   }();
+  return s;
+}
+
+const std::vector<ParamSpec>& voids_spec() {
+  static const std::vector<ParamSpec> s = [] {
+    std::vector<ParamSpec> v = {
+        quantity("every", "s", "0", "simulated time between void fields, from each stage start (0: stage ends only)"),
+        quantity("voxel", "m", "0", "voxel edge (0: the smallest diameter at that output / 5)"),
+        quantity("cell", "m", "0", "edge of the cells of the porosity field (0: twice the largest diameter)"),
+        integer("bins", "50", "bins of the pore-distance histogram"),
+        node("region", false, "where voids count: shape box (lo, hi) or cylinder (center, radius, z_min, z_max); "
+                              "default the particles' bounding box shrunk by the largest radius"),
+    };
+    v[0].min = 0; v[1].min = 0; v[2].min = 0; v[3].min = 1; v[3].max = 100000;
+    return v;
+  }();
+  return s;
+}
+
+const std::vector<ParamSpec>& voids_region_spec() {
+  static const std::vector<ParamSpec> s = {
+      choice("shape", {"box", "cylinder"}, std::nullopt, "region shape"),
+      vector3("lo", "m", std::nullopt, "box lower corner"),
+      vector3("hi", "m", std::nullopt, "box upper corner"),
+      vector3("center", "m", "[0, 0, 0]", "cylinder: a point of the vertical axis (x and y are used)"),
+      quantity("radius", "m", std::nullopt, "cylinder radius"),
+      quantity("z_min", "m", std::nullopt, "cylinder bottom"),
+      quantity("z_max", "m", std::nullopt, "cylinder top"),
+  };
   return s;
 }
 
@@ -544,8 +576,74 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
   }
   spec.output = sub(top, "output", output_spec(), fname, "output");
   resolved["output"] = spec.output.resolved();
+  if (spec.output.given("voids")) {
+    // Each shape takes only its own keys; all of them are required but the cylinder's centre.
+    spec.voids = validate(spec.output.node("voids"), voids_spec(), fname, "output.voids");
+    YAML::Node rv = spec.voids.resolved();
+    if (spec.voids.given("region")) {
+      const YAML::Node rn = spec.voids.node("region");
+      if (!rn.IsMap()) fail_at(rn, fname, "output.voids.region must be a map: {shape: box, lo, hi} or {shape: cylinder, "
+                                          "center, radius, z_min, z_max}");
+      if (!rn["shape"]) fail_at(rn, fname, "missing required key 'shape' in output.voids.region (box or cylinder)");
+      const std::string shape = rn["shape"].as<std::string>();
+      const std::vector<std::string> own = shape == "box" ? std::vector<std::string>{"lo", "hi"}
+                                                          : std::vector<std::string>{"center", "radius", "z_min", "z_max"};
+      const std::vector<std::string> other = shape == "box" ? std::vector<std::string>{"center", "radius", "z_min", "z_max"}
+                                                            : std::vector<std::string>{"lo", "hi"};
+      for (const auto& k : other)
+        if (rn[k]) fail_at(rn[k], fname, fmt::format("'{}' is not a key of a {} region (it takes {})", k, shape,
+                                                     shape == "box" ? "lo, hi" : "center, radius, z_min, z_max"));
+      for (const auto& k : own)
+        if (!rn[k] && k != "center")
+          fail_at(rn, fname, fmt::format("missing required key '{}' in output.voids.region ({} region)", k, shape));
+      // Fill the other shape's required keys with placeholders so one declaration validates both.
+      YAML::Node full = YAML::Clone(rn);
+      for (const auto& k : other)
+        full[k] = k == "lo" || k == "hi" || k == "center" ? YAML::Load("[0, 0, 0]") : YAML::Node(0);
+      Params rg = validate(full, voids_region_spec(), fname, "output.voids.region");
+      if (shape == "box") {
+        const auto lo = rg.quantities("lo"), hi = rg.quantities("hi");
+        if (!(hi[0] > lo[0] && hi[1] > lo[1] && hi[2] > lo[2]))
+          fail_at(rn, fname, "a box region needs hi above lo in x, y and z");
+      } else if (!(rg.quantity("radius") > 0) || !(rg.quantity("z_max") > rg.quantity("z_min"))) {
+        fail_at(rn, fname, "a cylinder region needs radius > 0 and z_max > z_min");
+      }
+      YAML::Node rr = rg.resolved();
+      for (const auto& k : other) rr.remove(k);
+      rv["region"] = rr;
+      spec.voids_region = rg;
+    }
+    resolved["output"]["voids"] = rv;
+  }
   spec.resolved = resolved;
   return spec;
+}
+
+std::pair<voids::Region, voids::Options> voids_setup(const RunSpec& spec) {
+  voids::Region region;
+  voids::Options options;
+  options.voxel = spec.voids.quantity("voxel");
+  options.cell = spec.voids.quantity("cell");
+  options.bins = static_cast<int>(spec.voids.integer("bins"));
+  if (spec.voids.given("region")) {
+    const Params& rg = spec.voids_region;
+    auto v3 = [&](const char* k) {
+      const auto x = rg.quantities(k);
+      return Vec3(x[0], x[1], x[2]);
+    };
+    if (rg.string("shape") == "box") {
+      region.shape = voids::Region::Shape::Box;
+      region.lo = v3("lo");
+      region.hi = v3("hi");
+    } else {
+      region.shape = voids::Region::Shape::Cylinder;
+      region.center = v3("center");
+      region.radius = rg.quantity("radius");
+      region.z_min = rg.quantity("z_min");
+      region.z_max = rg.quantity("z_max");
+    }
+  }
+  return {region, options};
 }
 
 std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry& registry) {
@@ -609,6 +707,21 @@ std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry
     b.min_age = spec.breakage_min_age;
     b.max_particles = spec.breakage_max_particles > 0 ? spec.breakage_max_particles : 50 * sim->particles.size();
     sim->set_breakage(std::move(b));
+  }
+  if (spec.output.given("voids")) {
+    // The void fields' lattice on the initial particles: an empty region or
+    // an absurd voxel count fails here, before anything runs.
+    const auto [region, options] = voids_setup(spec);
+    try {
+      const voids::Plan pl = voids::plan(p.pos, p.radius, region, options);
+      if (pl.voxels() > kMaxVoidVoxels)
+        throw std::invalid_argument(fmt::format(
+            "the void fields would have {:.3g} voxels ({} x {} x {} of {:.4g} m) in their region, more than {:.0e}: "
+            "give a larger `voxel` or a smaller `region`",
+            pl.voxels(), pl.dims[0], pl.dims[1], pl.dims[2], pl.voxel, kMaxVoidVoxels));
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(spec.output.where("voids"), fmt::format("output.voids: {}", e.what()));
+    }
   }
   return sim;
 }

@@ -16,7 +16,7 @@ struct StageEnd { const Simulation& sim; std::size_t index; const std::string& n
 struct StepBegin { const Simulation& sim; };
 struct ForcesComputed { const Simulation& sim; };
 struct Breakage { const Simulation& sim; std::size_t events; };
-// `what`: "timeseries" or "vtk" (more kinds come with the measurement issues).
+// `what`: "timeseries", "vtk" or "voids" (more kinds come with the measurement issues).
 struct OutputDue { const Simulation& sim; const std::string& what; };
 struct RunEnd { const Simulation& sim; const std::string& reason; };
 

@@ -63,6 +63,8 @@ struct RunSpec {
   std::vector<StageSpec> stages;
   SpecimenSpec specimen;
   config::Params output;
+  config::Params voids;         // output.voids, validated; empty when not given
+  config::Params voids_region;  // output.voids.region, validated; empty: the default region
   std::string criterion_type, layout_type;  // empty: no breakage
   config::Params criterion_params, layout_params;
   double breakage_min_age = 0;
