@@ -18,7 +18,8 @@ file(GLOB test_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp
 add_executable(frmdem_tests ${test_srcs})
 target_link_libraries(frmdem_tests PRIVATE frmdem::frmdem GTest::gtest GTest::gtest_main
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX
-                      VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOXMLParser)
+                      VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOXMLParser
+                      OpenVDB::openvdb)  # test_voids reads the grids and the .vdb back
 target_compile_definitions(frmdem_tests PRIVATE
   FRMDEM_TEST_PLUGIN_DIR="${FRMDEM_TEST_PLUGIN_DIR}"
   FRMDEM_PLUGIN_DIR="${FRMDEM_PLUGIN_DIR}"
@@ -30,3 +31,8 @@ endif()
 gtest_discover_tests(frmdem_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 # The CLI tests run the app, the physics tests load the real plugins.
 add_dependencies(frmdem_tests frmdem-cli)
+# OpenVDB's template statics (tree type names, grid registry) must be the
+# library's: with hidden visibility the test's own copies stay empty and
+# openvdb::initialize() crashes.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/verification/test_voids.cpp
+                            PROPERTIES COMPILE_OPTIONS "-fvisibility=default")
