@@ -67,6 +67,8 @@ struct RunSpec {
   bool section = false;           // output.section is true or a map
   double section_spacing = 0;     // m; 0: the mean particle diameter at the first frame
   double section_width = 0;       // m; 0: twice that diameter
+  config::Params voids;         // output.voids, validated; empty when not given
+  config::Params voids_region;  // output.voids.region, validated; empty: the default region
   std::string criterion_type, layout_type;  // empty: no breakage
   config::Params criterion_params, layout_params;
   double breakage_min_age = 0;
