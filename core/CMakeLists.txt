@@ -14,6 +14,7 @@ target_link_libraries(frmdem
           VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOXMLParser
           OpenVDB::openvdb)
 target_compile_definitions(frmdem PRIVATE FRMDEM_VERSION="${PROJECT_VERSION}"
-                                          FRMDEM_PLUGIN_RELDIR="../lib/frmdem/plugins")
+                                          FRMDEM_PLUGIN_RELDIR="../lib/frmdem/plugins"
+                                          FRMDEM_TOOLS_DIR="${PROJECT_SOURCE_DIR}/tools")
 install(TARGETS frmdem LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/frmdem DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

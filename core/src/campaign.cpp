@@ -234,6 +234,16 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
   for (int t = 0; t < width; ++t) pool.emplace_back(worker);
   for (auto& t : pool) t.join();
   write_campaign_comparison(spec, dir);
+  // Figures by the Python tool, when it and matplotlib are there; a run's
+  // numbers never depend on them, so a failure here is only a warning.
+  const fs::path tool = fs::path(FRMDEM_TOOLS_DIR) / "campaign_plots.py";
+  if (fs::exists(tool)) {
+    const std::string cmd = fmt::format("/usr/bin/python3 '{}' '{}' --p-a {:.17g} --xi {:.17g} > '{}' 2>&1",
+                                        tool.string(), dir.string(), spec.p_a, spec.xi,
+                                        (dir / "comparison" / "plots.log").string());
+    if (std::system(cmd.c_str()) != 0)
+      fmt::print(stderr, "warning: figures not made: see {}\n", (dir / "comparison" / "plots.log").string());
+  }
   bool all = true;
   for (const Job& j : jobs) all &= completed(j.folder);
   if (!options.quiet) fmt::print("comparison written to {}\n", (dir / "comparison").string());

@@ -124,6 +124,10 @@ TEST(Campaign, RunsTheMatrixComparesAndResumes) {
   }
   EXPECT_TRUE(fs::exists(dir / "comparison" / "table3.md"));
   EXPECT_TRUE(fs::exists(dir / "comparison" / "csl.md"));
+  // The figures of tools/campaign_plots.py (python3-matplotlib is in scripts/setup.sh).
+  for (const char* png : {"shear_none.png", "shear_dfm.png", "shear_100kPa.png", "gsd.png", "breakage.png", "csl.png"})
+    EXPECT_GT(fs::exists(dir / "comparison" / png) ? fs::file_size(dir / "comparison" / png) : 0u, 10000u)
+        << png << ": " << slurp(dir / "comparison" / "plots.log");
 
   // Again: every run completed with the same file, so nothing runs.
   const auto stamp = fs::last_write_time(dir / "runs" / "dfm_200kPa" / "summary.json");
