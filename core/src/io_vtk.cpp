@@ -130,7 +130,8 @@ vtkSmartPointer<vtkDoubleArray> one_value(const char* name, double v) {
 void write_particles_vtp(const fs::path& path, const Particles& p, const ParticleVtkOptions& opt) {
   const std::size_t n = p.size();
   std::set<std::string> names = {"radius", "velocity", "id", "angular_velocity", "displacement",
-                                 "generation", "parent", "force", "material", "strength"};
+                                 "generation", "parent", "force", "material", "strength",
+                                 "stress", "stress_p", "stress_q"};
   for (const auto& [name, values] : opt.scalars) {
     if (name.empty()) throw std::invalid_argument("write_particles_vtp " + path.string() + ": a scalar has no name");
     if (!names.insert(name).second)
@@ -165,6 +166,29 @@ void write_particles_vtp(const fs::path& path, const Particles& p, const Particl
   if (opt.material)
     pt->AddArray(scalar_array<vtkTypeInt32Array>("material", std::span<const std::uint16_t>(p.material)));
   if (opt.strength) pt->AddArray(scalar_array<vtkDoubleArray>("strength", std::span<const double>(p.strength)));
+  if (opt.stress) {
+    const auto& st = *opt.stress;
+    if (st.size() != n)
+      throw std::invalid_argument(fmt::format("write_particles_vtp {}: {} stress tensors for {} particles",
+                                              path.string(), st.size(), n));
+    auto t = vtkSmartPointer<vtkDoubleArray>::New();
+    t->SetName("stress");
+    t->SetNumberOfComponents(9);
+    t->SetNumberOfTuples(static_cast<vtkIdType>(n));
+    std::vector<double> sp(n), sq(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Mat3& m = st[i];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) t->SetComponent(static_cast<vtkIdType>(i), 3 * r + c, m(r, c));
+      const Mat3 sym = 0.5 * (m + m.transpose());
+      sp[i] = sym.trace() / 3;
+      const Mat3 dev = sym - sp[i] * Mat3::Identity();
+      sq[i] = std::sqrt(1.5 * (dev.array() * dev.array()).sum());
+    }
+    pt->AddArray(t);
+    pt->AddArray(scalar_array<vtkDoubleArray>("stress_p", std::span<const double>(sp)));
+    pt->AddArray(scalar_array<vtkDoubleArray>("stress_q", std::span<const double>(sq)));
+  }
   for (const auto& [name, values] : opt.scalars) pt->AddArray(scalar_array<vtkDoubleArray>(name.c_str(), values));
 
   write_polydata(path, pd, opt.binary);

@@ -248,6 +248,10 @@ class RunFolder {
     o.angular_velocity = true;
     o.force = true;
     o.generation = o.parent = o.strength = breakage_;  // lineage of the fragments
+    // The Eq. 6 stress when a criterion had it computed; right after an event
+    // the daughters have none yet, and the frame goes without.
+    if (!sim.particle_stress().empty() && sim.particle_stress().size() == sim.particles.size())
+      o.stress = &sim.particle_stress();
     const std::string pf = "vtk/particles_" + base + ".vtp";
     io::write_particles_vtp(dir_ / pf, sim.particles, o);
     particles_pvd_->add(sim.time(), pf);

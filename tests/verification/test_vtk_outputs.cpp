@@ -32,6 +32,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <random>
 #include <string>
 #include <vector>
@@ -543,4 +544,52 @@ TEST(VtkRun, BadOutputKeysAreErrorsAtTheirLine) {
   EXPECT_NE(e.find("force_chains"), std::string::npos) << e;
   EXPECT_EQ(error_of("output: {force_chains: false, section: false}\n"), "");
   fs::remove_all(dir);
+}
+
+// The Eq. 6 particle stress, computed when a stress criterion is loaded, goes
+// into the particle file as a tensor with its p and q. Two spheres pressed
+// along x: sigma_xx = F (R - delta/2) / V on each (compression positive),
+// every other component 0, so p = sigma_xx / 3 and q = sigma_xx.
+TEST(VtkParticles, StressTensorOfAStressCriterionIsWritten) {
+  Simulation sim;
+  const double R = 1e-3, delta = 2e-5;
+  sim.add_particle(sphere(Vec3::Zero(), R));
+  sim.add_particle(sphere(Vec3(2 * R - delta, 0, 0), R));
+  auto& reg = test::registry();
+  const auto& info = reg.find(PluginKind::Criterion, "von_mises").info;
+  BreakageSetup b;
+  b.criterion = reg.make_criterion("von_mises", config::validate(YAML::Load("{sigma_0: 1e30 Pa}"), info.params,
+                                                                 "<test>", "von_mises"));
+  const auto& linfo = reg.find(PluginKind::Layout, "dfm").info;
+  b.layout = reg.make_layout("dfm", config::validate(YAML::Load("{}"), linfo.params, "<test>", "dfm"));
+  b.criterion_name = "von_mises";
+  b.layout_name = "dfm";
+  sim.set_breakage(b);
+  sim.init();
+  ASSERT_EQ(sim.particle_stress().size(), 2u);
+  const double F = hertz(sim.settings().material, R / 2, delta);
+  const double sxx = F * (R - delta / 2) / (4.0 / 3.0 * std::numbers::pi * R * R * R);
+
+  const fs::path d = scratch("stress");
+  io::ParticleVtkOptions o;
+  o.stress = &sim.particle_stress();
+  io::write_particles_vtp(d / "p.vtp", sim.particles, o);
+  auto pd = read_vtp(d / "p.vtp");
+  vtkDataArray* t = pd->GetPointData()->GetArray("stress");
+  vtkDataArray* sp = pd->GetPointData()->GetArray("stress_p");
+  vtkDataArray* sq = pd->GetPointData()->GetArray("stress_q");
+  ASSERT_TRUE(t && sp && sq);
+  ASSERT_EQ(t->GetNumberOfComponents(), 9);
+  for (vtkIdType i = 0; i < 2; ++i) {
+    for (int c = 0; c < 9; ++c) EXPECT_NEAR(t->GetComponent(i, c), c == 0 ? sxx : 0.0, 1e-9 * sxx) << i << " " << c;
+    EXPECT_NEAR(sp->GetComponent(i, 0), sxx / 3, 1e-9 * sxx);
+    EXPECT_NEAR(sq->GetComponent(i, 0), sxx, 1e-9 * sxx);
+  }
+  std::printf("[ measured ] two spheres pressed by %.4g N: sigma_xx %.6g Pa by hand, %.6g Pa read back\n", F, sxx,
+              t->GetComponent(0, 0));
+  // One tensor per particle or nothing.
+  std::vector<Mat3> one(1, Mat3::Zero());
+  o.stress = &one;
+  EXPECT_THROW(io::write_particles_vtp(d / "q.vtp", sim.particles, o), std::invalid_argument);
+  fs::remove_all(d);
 }

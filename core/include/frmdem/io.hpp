@@ -129,6 +129,10 @@ struct ParticleVtkOptions {
   bool force = false;             // "force" (3): the last total force (contacts, gravity, damping)
   bool material = false;          // "material"
   bool strength = false;          // "strength"
+  // Eq. 6 particle stress (compression positive), when a criterion had it
+  // computed: "stress" (9, a tensor for ParaView), "stress_p" (tr/3) and
+  // "stress_q" (sqrt(3 J2)). Needs one tensor per particle.
+  const std::vector<Mat3>* stress = nullptr;
   // Caller's per-particle scalars, one value per particle (index order), e.g. "stress_q".
   std::vector<std::pair<std::string, std::span<const double>>> scalars;
   // Appended raw binary compressed with zlib (small, what ParaView expects);
