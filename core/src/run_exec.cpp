@@ -338,7 +338,8 @@ class RunFolder {
                                  "solid_volume", "void_volume", "porosity", "pore_distance_mean",
                                  "pore_distance_median", "pore_distance_p10", "pore_distance_p25",
                                  "pore_distance_p75", "pore_distance_p90", "pore_distance_max", "extended_voxels",
-                                 "void_components", "largest_component_volume", "largest_component_fraction"});
+                                 "void_components", "void_specks", "largest_component_volume",
+                                 "largest_component_fraction"});
   }
 
   void voids_frame(const Simulation& sim, const std::string& stage) {
@@ -375,7 +376,7 @@ class RunFolder {
                      io::CsvCell(s.porosity), io::CsvCell(s.distance_mean), io::CsvCell(s.distance_median),
                      io::CsvCell(s.distance_p10), io::CsvCell(s.distance_p25), io::CsvCell(s.distance_p75),
                      io::CsvCell(s.distance_p90), io::CsvCell(s.distance_max), io::CsvCell(s.extended_voxels),
-                     io::CsvCell(s.components), io::CsvCell(s.largest_component_volume),
+                     io::CsvCell(s.components), io::CsvCell(s.specks), io::CsvCell(s.largest_component_volume),
                      io::CsvCell(s.largest_component_fraction)});
     log(fmt::format("{} at t = {:.6g} s: porosity {:.4f}, {} void component(s), largest {:.4f} of the void, "
                     "{:.3g} voxels, {:.1f} s",

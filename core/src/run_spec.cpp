@@ -233,10 +233,11 @@ const std::vector<ParamSpec>& voids_spec() {
         quantity("voxel", "m", "0", "voxel edge (0: the smallest diameter at that output / 5)"),
         quantity("cell", "m", "0", "edge of the cells of the porosity field (0: twice the largest diameter)"),
         integer("bins", "50", "bins of the pore-distance histogram"),
+        integer("min_pore_voxels", "8", "void components of fewer voxels are specks, not pores"),
         node("region", false, "where voids count: shape box (lo, hi) or cylinder (center, radius, z_min, z_max); "
                               "default the particles' bounding box shrunk by the largest radius"),
     };
-    v[0].min = 0; v[1].min = 0; v[2].min = 0; v[3].min = 1; v[3].max = 100000;
+    v[0].min = 0; v[1].min = 0; v[2].min = 0; v[3].min = 1; v[3].max = 100000; v[4].min = 1;
     return v;
   }();
   return s;
@@ -670,6 +671,7 @@ std::pair<voids::Region, voids::Options> voids_setup(const RunSpec& spec) {
   options.voxel = spec.voids.quantity("voxel");
   options.cell = spec.voids.quantity("cell");
   options.bins = static_cast<int>(spec.voids.integer("bins"));
+  options.min_component_voxels = static_cast<std::uint64_t>(spec.voids.integer("min_pore_voxels"));
   if (spec.voids.given("region")) {
     const Params& rg = spec.voids_region;
     auto v3 = [&](const char* k) {

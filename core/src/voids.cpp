@@ -234,10 +234,13 @@ Fields compute(std::span<const Vec3> pos, std::span<const double> radius, const 
   // Connected void: OpenVDB's face-connected segmentation of the void mask.
   std::vector<openvdb::BoolGrid::Ptr> parts;
   if (s.void_voxels > 0) openvdb::tools::extractActiveVoxelSegmentMasks(*void_mask, parts);
-  s.components = parts.size();
   if (!parts.empty()) {
     std::uint64_t largest = 0;
-    for (const auto& g : parts) largest = std::max<std::uint64_t>(largest, g->activeVoxelCount());
+    for (const auto& g : parts) {
+      const std::uint64_t n = g->activeVoxelCount();
+      largest = std::max<std::uint64_t>(largest, n);
+      (n >= o.min_component_voxels ? s.components : s.specks) += 1;
+    }
     s.largest_component_volume = double(largest) * v3;
     s.largest_component_fraction = double(largest) / double(s.void_voxels);
   }

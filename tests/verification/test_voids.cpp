@@ -192,12 +192,12 @@ TEST(Voids, FccPackingPorosityAndOctahedralHole) {
 // Six spheres at +-1.2 R on the axes overlap their neighbours (1.70 R apart)
 // and seal a cavity at the centre (0.2 R from each surface on the axes, 0.49 R
 // along the diagonals, walls 0.4 R thick): the void is two components.
-// DISABLED: it fails. extractActiveVoxelSegmentMasks returns 26 components
-// here (10 with the spheres at 1.1 R), the non-largest ones adding up to the
-// cavity's 664 voxels: the small cavity comes back in pieces. Not yet
-// understood (leaf-boundary splitting in the segmentation, or in how the void
-// mask is built); until it is, void_components over-counts small sealed pores.
-TEST(Voids, DISABLED_SealedPoreIsItsOwnComponent) {
+// Six spheres at +-1.2 R on the axes seal a cavity at the centre (a ray along
+// a cube diagonal passes 0.98 R from the nearest centre): two pores. Where
+// the spheres nearly meet, single voxel centres fall just outside them: an
+// independent labelling of the same lattice (scipy.ndimage.label, 6-connected)
+// finds 26 components, 24 of them one voxel. Those are specks, not pores.
+TEST(Voids, SealedPoreIsItsOwnComponent) {
   const double R = 1e-3;
   std::vector<Vec3> pos;
   std::vector<double> rad;
@@ -216,11 +216,14 @@ TEST(Voids, DISABLED_SealedPoreIsItsOwnComponent) {
   opt.voxel = R / 20;
   const voids::Stats s = voids::compute(pos, rad, region, opt).stats;
   EXPECT_EQ(s.components, 2u);
-  const double cavity = double(s.void_voxels) * (1 - s.largest_component_fraction);
+  EXPECT_EQ(s.specks, 24u);
+  const double cavity = double(s.void_voxels) * (1 - s.largest_component_fraction) - double(s.specks);
   EXPECT_GT(cavity, 100);
   EXPECT_LT(cavity, 20000);
-  std::printf("[ measured ] sealed cavity, voxel R/20: %llu components, the cavity %.0f voxels (%.4f R^3)\n",
-              (unsigned long long)s.components, cavity, cavity * std::pow(opt.voxel / R, 3));
+  std::printf("[ measured ] sealed cavity, voxel R/20: %llu pores and %llu one-voxel specks; the cavity %.0f voxels "
+              "(%.4f R^3)\n",
+              (unsigned long long)s.components, (unsigned long long)s.specks, cavity,
+              cavity * std::pow(opt.voxel / R, 3));
 }
 
 namespace {

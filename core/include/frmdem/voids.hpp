@@ -35,6 +35,9 @@ struct Options {
   double voxel = 0;       // m; 0: the smallest diameter / 5
   double cell = 0;        // m, edge of the porosity cells; 0: twice the largest diameter
   int bins = 50;          // pore-distance histogram bins over [0, largest distance]
+  // Components of fewer voxels are digitisation specks (a voxel centre just
+  // outside where spheres nearly meet), counted apart from the pores.
+  std::uint64_t min_component_voxels = 8;
   double half_width = 3;  // narrow band of the written level set, voxels each side
 };
 
@@ -67,8 +70,10 @@ struct Stats {
   // Histogram of that distance: bins of equal width over [0, distance_max].
   std::vector<double> histogram_edges;      // bins + 1 edges
   std::vector<std::uint64_t> histogram;     // void voxels per bin
-  // Face-connected components of the void voxels.
+  // Face-connected components of the void voxels with at least
+  // Options::min_component_voxels, and the smaller ones (specks).
   std::uint64_t components = 0;
+  std::uint64_t specks = 0;
   double largest_component_volume = 0;
   double largest_component_fraction = 0;  // of all void
 };
