@@ -14,7 +14,9 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
+#include <cerrno>
 #include <cstdlib>
 #include <fstream>
 #include <functional>
@@ -24,7 +26,10 @@
 #include <sstream>
 #include <thread>
 
+#include <spawn.h>
 #include <sys/wait.h>
+
+extern char** environ;
 
 namespace fs = std::filesystem;
 
@@ -68,6 +73,22 @@ bool completed(const fs::path& folder) {
 }
 
 fs::path run_folder(const fs::path& dir, const CampaignRun& r) { return dir / "runs" / r.label; }
+
+// A shell command as a child process, waited for. Unlike std::system this
+// leaves the signal dispositions alone, so several workers can wait at once
+// and the campaign's own SIGINT handler stays in place.
+int shell(const std::string& cmd) {
+  pid_t pid;
+  const char* argv[] = {"/bin/sh", "-c", cmd.c_str(), nullptr};
+  if (posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) return -1;
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) return -1;
+  return status;
+}
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_interrupt(int) { g_interrupted = true; }
 
 }  // namespace
 
@@ -208,9 +229,11 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
     fmt::print("campaign '{}': {} runs ({} already completed), {} at once, {} thread(s) each, folder {}\n", spec.name,
                jobs.size(), jobs.size() - todo, width, spec.threads, dir.string());
   std::atomic<std::size_t> next{0};
+  std::atomic<bool> stop{false};  // a run was interrupted (Ctrl-C reaches the whole group): start no more
   std::mutex print;
   auto worker = [&] {
     for (;;) {
+      if (stop) return;
       const std::size_t k = next.fetch_add(1);
       if (k >= jobs.size()) return;
       Job& j = jobs[k];
@@ -219,8 +242,10 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
       const std::string cmd =
           fmt::format("'{}' run '{}' --out '{}' --threads {} --quiet > '{}' 2>&1", options.frmdem_exe.string(),
                       j.file.string(), j.folder.string(), spec.threads, (j.folder / "stdout.txt").string());
-      const int rc = std::system(cmd.c_str());
+      if (stop || g_interrupted) return;
+      const int rc = shell(cmd);
       j.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : 128;
+      if (j.code == 130 || (WIFSIGNALED(rc) && (WTERMSIG(rc) == SIGINT || WTERMSIG(rc) == SIGTERM))) stop = true;
       j.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       if (!options.quiet) {
         std::lock_guard<std::mutex> lock(print);
@@ -230,9 +255,17 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
       }
     }
   };
+  // Ctrl-C reaches the runs (same process group) and this process: the runs
+  // checkpoint and stop, and no new run starts.
+  g_interrupted = false;
+  auto old_int = std::signal(SIGINT, on_interrupt);
+  auto old_term = std::signal(SIGTERM, on_interrupt);
   std::vector<std::thread> pool;
   for (int t = 0; t < width; ++t) pool.emplace_back(worker);
   for (auto& t : pool) t.join();
+  std::signal(SIGINT, old_int);
+  std::signal(SIGTERM, old_term);
+  if (g_interrupted && !options.quiet) fmt::print("interrupted: no further run started\n");
   write_campaign_comparison(spec, dir);
   // Figures by the Python tool, when it and matplotlib are there; a run's
   // numbers never depend on them, so a failure here is only a warning.
@@ -241,7 +274,7 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
     const std::string cmd = fmt::format("/usr/bin/python3 '{}' '{}' --p-a {:.17g} --xi {:.17g} > '{}' 2>&1",
                                         tool.string(), dir.string(), spec.p_a, spec.xi,
                                         (dir / "comparison" / "plots.log").string());
-    if (std::system(cmd.c_str()) != 0)
+    if (shell(cmd) != 0)
       fmt::print(stderr, "warning: figures not made: see {}\n", (dir / "comparison" / "plots.log").string());
   }
   bool all = true;

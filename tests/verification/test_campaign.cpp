@@ -161,3 +161,32 @@ TEST(Campaign, BadFilesAreErrorsAtTheirLine) {
   check("run: tiny_run.yaml\npresures: [100 kPa]\nlayouts: [none]\n", "did you mean 'pressures'");
   fs::remove_all(dir);
 }
+
+// Ctrl-C to the campaign's process group: the running run checkpoints and
+// exits with 130, no further run starts, the campaign exits with 3; run again,
+// it completes everything.
+TEST(Campaign, InterruptStopsStartingRunsAndResumes) {
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_campaign_int_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string camp = "campaign tests/data/campaign/tiny_campaign.yaml --jobs 1 --quiet --out '" +
+                           (dir / "c").string() + "'";
+  const std::string cmd = "cd '" FRMDEM_SOURCE_DIR "' && (setsid '" FRMDEM_BINARY_DIR "/bin/frmdem' " + camp +
+                          " > '" + (dir / "log").string() + "' 2>&1 & pid=$!; " +
+                          // into the first run, whatever the load: its log exists
+                          "while [ ! -f '" + (dir / "c" / "runs" / "none_100kPa" / "log.txt").string() +
+                          "' ]; do sleep 0.1; done; sleep 0.5; kill -INT -$pid; wait $pid; " +
+                          "echo $? > '" + (dir / "rc").string() + "')";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  EXPECT_EQ(std::stoi(slurp(dir / "rc")), 3) << slurp(dir / "log");
+  const fs::path runs = dir / "c" / "runs";
+  const auto first = nlohmann::json::parse(std::ifstream(runs / "none_100kPa" / "summary.json"));
+  EXPECT_EQ(first["status"], "interrupted");
+  EXPECT_TRUE(fs::exists(runs / "none_100kPa" / "checkpoint" / "packing.csv"));
+  for (const char* l : {"dfm_100kPa", "none_200kPa", "dfm_200kPa"})
+    EXPECT_FALSE(fs::exists(runs / l / "summary.json")) << l << " started after the interrupt";
+  ASSERT_EQ(run(camp, dir / "log2"), 0) << slurp(dir / "log2");
+  for (const char* l : {"none_100kPa", "dfm_100kPa", "none_200kPa", "dfm_200kPa"})
+    EXPECT_EQ(nlohmann::json::parse(std::ifstream(runs / l / "summary.json"))["status"], "completed") << l;
+  fs::remove_all(dir);
+}
