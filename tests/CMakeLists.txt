@@ -28,7 +28,14 @@ target_compile_definitions(frmdem_tests PRIVATE
 if(test_plugin_targets)
   add_dependencies(frmdem_tests ${test_plugin_targets})
 endif()
-gtest_discover_tests(frmdem_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# Tests that assert a time ratio run alone: under ctest -j2 the test in the
+# other slot takes memory bandwidth, and the larger case of a scaling test
+# pays more for it (NeighborScaling measured 6.6x for 4x the particles that
+# way, 3.6x alone).
+set(FRMDEM_TIMED_TESTS "NeighborScaling.*:Breakage.EventCostDoesNotGrowWithSpecimenSize:Campaign.RunsTheMatrixComparesAndResumes:MembraneBoundary.BinnedDetectEqualsBruteForceOn3000Spheres")
+gtest_discover_tests(frmdem_tests TEST_FILTER "-${FRMDEM_TIMED_TESTS}" DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+gtest_discover_tests(frmdem_tests TEST_FILTER "${FRMDEM_TIMED_TESTS}" DISCOVERY_TIMEOUT 60
+                     PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
 # The CLI tests run the app, the physics tests load the real plugins.
 add_dependencies(frmdem_tests frmdem-cli)
 # OpenVDB's template statics (tree type names, grid registry) must be the
