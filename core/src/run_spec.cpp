@@ -243,17 +243,22 @@ const std::vector<ParamSpec>& voids_spec() {
   return s;
 }
 
-const std::vector<ParamSpec>& voids_region_spec() {
-  static const std::vector<ParamSpec> s = {
+// One declaration per region shape: validate() then rejects the other
+// shape's keys as unknown and names the missing ones.
+const std::vector<ParamSpec>& voids_region_spec(const std::string& shape) {
+  static const std::vector<ParamSpec> box = {
       choice("shape", {"box", "cylinder"}, std::nullopt, "region shape"),
       vector3("lo", "m", std::nullopt, "box lower corner"),
       vector3("hi", "m", std::nullopt, "box upper corner"),
+  };
+  static const std::vector<ParamSpec> cylinder = {
+      choice("shape", {"box", "cylinder"}, std::nullopt, "region shape"),
       vector3("center", "m", "[0, 0, 0]", "cylinder: a point of the vertical axis (x and y are used)"),
       quantity("radius", "m", std::nullopt, "cylinder radius"),
       quantity("z_min", "m", std::nullopt, "cylinder bottom"),
       quantity("z_max", "m", std::nullopt, "cylinder top"),
   };
-  return s;
+  return shape == "box" ? box : cylinder;
 }
 
 Params sub(const Params& parent, const std::string& key, const std::vector<ParamSpec>& spec, const std::string& file,
@@ -623,7 +628,6 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
     if (spec.section) spec.output.fail("section", "section needs `vtk: true` (it is written with each VTK frame)");
   }
   if (spec.output.given("voids")) {
-    // Each shape takes only its own keys; all of them are required but the cylinder's centre.
     spec.voids = validate(spec.output.node("voids"), voids_spec(), fname, "output.voids");
     YAML::Node rv = spec.voids.resolved();
     if (spec.voids.given("region")) {
@@ -632,21 +636,9 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
                                           "center, radius, z_min, z_max}");
       if (!rn["shape"]) fail_at(rn, fname, "missing required key 'shape' in output.voids.region (box or cylinder)");
       const std::string shape = rn["shape"].as<std::string>();
-      const std::vector<std::string> own = shape == "box" ? std::vector<std::string>{"lo", "hi"}
-                                                          : std::vector<std::string>{"center", "radius", "z_min", "z_max"};
-      const std::vector<std::string> other = shape == "box" ? std::vector<std::string>{"center", "radius", "z_min", "z_max"}
-                                                            : std::vector<std::string>{"lo", "hi"};
-      for (const auto& k : other)
-        if (rn[k]) fail_at(rn[k], fname, fmt::format("'{}' is not a key of a {} region (it takes {})", k, shape,
-                                                     shape == "box" ? "lo, hi" : "center, radius, z_min, z_max"));
-      for (const auto& k : own)
-        if (!rn[k] && k != "center")
-          fail_at(rn, fname, fmt::format("missing required key '{}' in output.voids.region ({} region)", k, shape));
-      // Fill the other shape's required keys with placeholders so one declaration validates both.
-      YAML::Node full = YAML::Clone(rn);
-      for (const auto& k : other)
-        full[k] = k == "lo" || k == "hi" || k == "center" ? YAML::Load("[0, 0, 0]") : YAML::Node(0);
-      Params rg = validate(full, voids_region_spec(), fname, "output.voids.region");
+      if (shape != "box" && shape != "cylinder")
+        fail_at(rn["shape"], fname, "output.voids.region shape must be box or cylinder, got '" + shape + "'");
+      Params rg = validate(rn, voids_region_spec(shape), fname, "output.voids.region (" + shape + ")");
       if (shape == "box") {
         const auto lo = rg.quantities("lo"), hi = rg.quantities("hi");
         if (!(hi[0] > lo[0] && hi[1] > lo[1] && hi[2] > lo[2]))
@@ -654,9 +646,7 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
       } else if (!(rg.quantity("radius") > 0) || !(rg.quantity("z_max") > rg.quantity("z_min"))) {
         fail_at(rn, fname, "a cylinder region needs radius > 0 and z_max > z_min");
       }
-      YAML::Node rr = rg.resolved();
-      for (const auto& k : other) rr.remove(k);
-      rv["region"] = rr;
+      rv["region"] = rg.resolved();
       spec.voids_region = rg;
     }
     resolved["output"]["voids"] = rv;
