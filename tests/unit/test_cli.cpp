@@ -1,5 +1,7 @@
 // The command line end to end: bad input is refused with file:line:column and
 // writes nothing; a run writes its folder; a later run starts from its packing.
+#include "../cli_support.hpp"
+
 #include <frmdem/io.hpp>
 #include <yaml-cpp/yaml.h>
 
@@ -20,21 +22,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int code;
-  std::string out;  // stdout and stderr
-};
-
-Result run_cli(const std::string& args, const fs::path& cwd) {
-  const std::string cmd = "cd '" + cwd.string() + "' && '" FRMDEM_BINARY_DIR "/bin/frmdem' " + args + " 2>&1";
-  Result r{0, ""};
-  FILE* p = popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  while (fgets(buf.data(), buf.size(), p)) r.out += buf.data();
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using Result = frmdem::test::CliResult;
+using frmdem::test::run_cli;
 
 fs::path scratch(const std::string& name) {
   fs::path d = fs::temp_directory_path() / ("frmdem_cli_" + name + "_" + std::to_string(getpid()));

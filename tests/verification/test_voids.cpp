@@ -1,6 +1,7 @@
 // Void fields (core/src/voids.cpp) on arrangements with known answers: one
 // sphere in a box, simple cubic and FCC packings of touching spheres; and a
 // run with `output.voids` whose .vdb is read back with OpenVDB.
+#include "../cli_support.hpp"
 #include <frmdem/voids.hpp>
 
 #include <gtest/gtest.h>
@@ -228,21 +229,8 @@ TEST(Voids, SealedPoreIsItsOwnComponent) {
 
 namespace {
 
-struct Cli {
-  int code;
-  std::string out;
-};
-
-Cli run_cli(const std::string& args, const fs::path& cwd) {
-  const std::string cmd = "cd '" + cwd.string() + "' && '" FRMDEM_BINARY_DIR "/bin/frmdem' " + args + " 2>&1";
-  Cli r{0, ""};
-  FILE* p = popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  while (fgets(buf.data(), buf.size(), p)) r.out += buf.data();
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using Cli = frmdem::test::CliResult;
+using frmdem::test::run_cli;
 
 // 27 touching spheres of R = 1 mm in simple cubic order, at rest, no gravity.
 const char* kRun = R"(name: voids_run

@@ -1,0 +1,29 @@
+// Runs the frmdem binary of the build tree from the tests, output captured.
+#pragma once
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+namespace frmdem::test {
+
+struct CliResult {
+  int code;
+  std::string out;  // stdout and stderr
+};
+
+// `frmdem ARGS` in folder `cwd`; the exit code (-1 if it did not exit).
+inline CliResult run_cli(const std::string& args, const std::filesystem::path& cwd) {
+  const std::string cmd = "cd '" + cwd.string() + "' && '" FRMDEM_BINARY_DIR "/bin/frmdem' " + args + " 2>&1";
+  CliResult r{0, ""};
+  FILE* p = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  while (fgets(buf.data(), buf.size(), p)) r.out += buf.data();
+  const int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+}  // namespace frmdem::test
