@@ -105,6 +105,8 @@ CampaignSpec load_campaign(const fs::path& file, PluginRegistry& registry) {
       integer("threads", "1", "threads per run"),
       quantity("p_a", "Pa", "101.325 kPa", "atmospheric pressure of Eq. 11"),
       quantity("xi", "", "0.7", "exponent xi of Eq. 11"),
+      node("per_pressure", false,
+           "settings that change with the pressure: dotted path in the run file -> one value per pressure"),
   };
   const Params c = validate(root, keys, fname, "campaign");
   CampaignSpec s;
@@ -146,6 +148,42 @@ CampaignSpec load_campaign(const fs::path& file, PluginRegistry& registry) {
   const YAML::Node pn = c.node("pressures");
   const std::vector<double> pv = c.quantities("pressures");
   if (pv.empty()) c.fail("pressures", "pressures must list at least one confining pressure");
+  // per_pressure: each key names a scalar the run file already has (so a typo
+  // cannot add a setting nobody reads); each value list has one per pressure.
+  std::vector<std::vector<std::string>> per_values;
+  if (c.given("per_pressure")) {
+    const YAML::Node pp = c.node("per_pressure");
+    if (!pp.IsMap())
+      fail_at(pp, fname, "per_pressure must be a map, e.g. {breakage.criterion.theta_0: [3 deg, 4 deg]}");
+    for (auto it = pp.begin(); it != pp.end(); ++it) {
+      const std::string key = it->first.as<std::string>();
+      YAML::Node at = s.base_node;
+      std::string walked;
+      for (std::size_t b = 0; b <= key.size();) {
+        const std::size_t e = std::min(key.find('.', b), key.size());
+        const std::string part = key.substr(b, e - b);
+        walked += (walked.empty() ? "" : ".") + part;
+        const YAML::Node& here = at;  // const: looking must not add the key
+        if (part.empty() || !here.IsMap() || !here[part])
+          fail_at(it->first, fname, fmt::format("per_pressure: {} has no '{}' (a dotted path to a setting it has)",
+                                                s.base.string(), walked));
+        at.reset(here[part]);
+        b = e + 1;
+      }
+      if (!at.IsScalar())
+        fail_at(it->first, fname, fmt::format("per_pressure: '{}' in {} is not a single value", key, s.base.string()));
+      const YAML::Node v = it->second;
+      if (!v.IsSequence() || v.size() != pv.size())
+        fail_at(v, fname, fmt::format("per_pressure '{}' needs a list of {} values, one per pressure", key, pv.size()));
+      std::vector<std::string> vals;
+      for (const auto& x : v) {
+        if (!x.IsScalar()) fail_at(x, fname, "a per_pressure value is a single value, e.g. 4 deg");
+        vals.push_back(x.as<std::string>());
+      }
+      s.per_pressure_keys.push_back(key);
+      per_values.push_back(std::move(vals));
+    }
+  }
   for (std::size_t k = 0; k < pv.size(); ++k) {
     if (!(pv[k] > 0)) fail_at(pn[k], fname, "a confining pressure must be positive");
     for (const auto& l : s.layouts) {
@@ -154,6 +192,8 @@ CampaignSpec load_campaign(const fs::path& file, PluginRegistry& registry) {
       r.pressure_text = pn[k].as<std::string>();
       r.pressure = pv[k];
       r.label = l + "_" + label_of(r.pressure_text);
+      for (std::size_t q = 0; q < s.per_pressure_keys.size(); ++q)
+        r.settings.emplace_back(s.per_pressure_keys[q], per_values[q][k]);
       for (const auto& o : s.runs)
         if (o.label == r.label) fail_at(pn[k], fname, "pressure '" + r.pressure_text + "' is listed twice");
       s.runs.push_back(r);
@@ -171,6 +211,16 @@ YAML::Node campaign_run_file(const CampaignSpec& spec, const CampaignRun& run) {
       YAML::Node b = it->second;
       if (b.IsMap() && b["stress"]) b["stress"] = run.pressure_text;
     }
+  }
+  for (const auto& [key, value] : run.settings) {
+    if (run.layout == "none" && key.rfind("breakage.", 0) == 0) continue;
+    YAML::Node at = n;
+    for (std::size_t b = 0; b <= key.size();) {
+      const std::size_t e = std::min(key.find('.', b), key.size());
+      at.reset(at[key.substr(b, e - b)]);
+      b = e + 1;
+    }
+    at = value;
   }
   if (run.layout == "none") {
     n.remove("breakage");
@@ -206,8 +256,10 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
     fs::create_directories(j.folder);
     YAML::Emitter em;
     em << campaign_run_file(spec, r);
-    const std::string text = fmt::format("# made by `frmdem campaign {}` from {} ({} at sigma_3 = {})\n{}\n",
-                                         spec.file.string(), spec.base.string(), r.layout, r.pressure_text,
+    std::string varied;
+    for (const auto& [k, v] : r.settings) varied += fmt::format(", {} = {}", k, v);
+    const std::string text = fmt::format("# made by `frmdem campaign {}` from {} ({} at sigma_3 = {}{})\n{}\n",
+                                         spec.file.string(), spec.base.string(), r.layout, r.pressure_text, varied,
                                          em.c_str());
     const bool same = fs::exists(j.file) && read_text(j.file) == text;
     if (!same) io::write_file_atomic(j.file, text);
@@ -335,17 +387,26 @@ void write_campaign_comparison(const CampaignSpec& spec, const fs::path& dir) {
 
   // Every run, one line each.
   {
-    io::CsvWriter csv(out / "runs.csv",
-                      {"label", "layout", "sigma_3", "status", "wall_seconds", "particles", "breakage_events",
-                       "unbroken_originals", "fragments", "relative_breakage", "relative_breakage_present",
-                       "volume_loss_fraction", "removed_fragments", "peak_stress_ratio", "volumetric_strain_end",
-                       "p_c", "q_c", "q_over_p_c", "e_c", "coordination_c"});
-    for (const Row& w : rows)
-      csv.row({io::CsvCell(w.run->label), io::CsvCell(w.run->layout), io::CsvCell(w.run->pressure),
-               io::CsvCell(w.status), io::CsvCell(w.wall), io::CsvCell(w.particles), io::CsvCell(w.events),
-               io::CsvCell(w.unbroken), io::CsvCell(w.broken), io::CsvCell(w.br), io::CsvCell(w.br_present),
-               io::CsvCell(w.vloss), io::CsvCell(w.removed), io::CsvCell(w.peak), io::CsvCell(w.eps_v),
-               io::CsvCell(w.p), io::CsvCell(w.q), io::CsvCell(w.qp), io::CsvCell(w.e), io::CsvCell(w.z)});
+    std::vector<std::string> head = {"label", "layout", "sigma_3"};
+    for (const auto& k : spec.per_pressure_keys) head.push_back(k);  // the settings that varied
+    for (const char* h : {"status", "wall_seconds", "particles", "breakage_events", "unbroken_originals", "fragments",
+                          "relative_breakage", "relative_breakage_present", "volume_loss_fraction",
+                          "removed_fragments", "peak_stress_ratio", "volumetric_strain_end", "p_c", "q_c",
+                          "q_over_p_c", "e_c", "coordination_c"})
+      head.emplace_back(h);
+    io::CsvWriter csv(out / "runs.csv", head);
+    for (const Row& w : rows) {
+      std::vector<io::CsvCell> c = {io::CsvCell(w.run->label), io::CsvCell(w.run->layout),
+                                    io::CsvCell(w.run->pressure)};
+      for (const auto& kv : w.run->settings) c.emplace_back(kv.second);
+      for (const io::CsvCell& x :
+           {io::CsvCell(w.status), io::CsvCell(w.wall), io::CsvCell(w.particles), io::CsvCell(w.events),
+            io::CsvCell(w.unbroken), io::CsvCell(w.broken), io::CsvCell(w.br), io::CsvCell(w.br_present),
+            io::CsvCell(w.vloss), io::CsvCell(w.removed), io::CsvCell(w.peak), io::CsvCell(w.eps_v),
+            io::CsvCell(w.p), io::CsvCell(w.q), io::CsvCell(w.qp), io::CsvCell(w.e), io::CsvCell(w.z)})
+        c.push_back(x);
+      csv.row(std::span<const io::CsvCell>(c));
+    }
   }
   // Rows = pressures in campaign order, columns = layouts.
   std::vector<std::pair<std::string, double>> pressures;

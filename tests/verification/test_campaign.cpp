@@ -159,6 +159,42 @@ TEST(Campaign, BadFilesAreErrorsAtTheirLine) {
   check("run: tiny_run.yaml\npressures: [100 kPa, 2 m]\nlayouts: [none]\n", "c.yaml:2:");
   check("run: nothere.yaml\npressures: [100 kPa]\nlayouts: [none]\n", "no run file");
   check("run: tiny_run.yaml\npresures: [100 kPa]\nlayouts: [none]\n", "did you mean 'pressures'");
+  const std::string two = "run: tiny_run.yaml\npressures: [100 kPa, 200 kPa]\nlayouts: [none, dfm]\n";
+  check(two + "per_pressure:\n  breakage.criterion.theta: [2 deg, 3 deg]\n",
+        "c.yaml:5:3: per_pressure: " + (dir / "tiny_run.yaml").string() + " has no 'breakage.criterion.theta'");
+  check(two + "per_pressure:\n  breakage.criterion.theta_0: [2 deg]\n", "c.yaml:5:31: per_pressure 'breakage.criterion.theta_0' needs a list of 2 values");
+  check(two + "per_pressure:\n  breakage.criterion: [a, b]\n", "c.yaml:5:3: per_pressure: 'breakage.criterion' in");
+  // A value the run file's own validation refuses names the derived run file.
+  check(two + "per_pressure:\n  breakage.criterion.theta_0: [2 deg, 3 kg]\n", "dfm_200kPa/run.yaml");
+  fs::remove_all(dir);
+}
+
+// per_pressure: each run file gets its pressure's value; `none` runs keep no
+// breakage section; runs.csv lists the values.
+TEST(Campaign, PerPressureSettingsReachTheirRunFiles) {
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_campaign_pp_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  fs::copy_file(FRMDEM_SOURCE_DIR "/tests/data/campaign/tiny_run.yaml", dir / "tiny_run.yaml");
+  std::ofstream(dir / "c.yaml") << "run: tiny_run.yaml\npressures: [100 kPa, 200 kPa]\nlayouts: [none, dfm]\n"
+                                   "per_pressure:\n  breakage.criterion.theta_0: [2.5 deg, 3.5 deg]\n"
+                                   "  output.max_overlap: [0.4, 0.6]\n";
+  ASSERT_EQ(run("campaign '" + (dir / "c.yaml").string() + "' --dry-run --quiet --out '" + (dir / "out").string() + "'",
+                dir / "log"),
+            0)
+      << slurp(dir / "log");
+  const std::map<std::string, std::pair<std::string, std::string>> want = {
+      {"none_100kPa", {"", "0.4"}}, {"dfm_100kPa", {"2.5 deg", "0.4"}},
+      {"none_200kPa", {"", "0.6"}}, {"dfm_200kPa", {"3.5 deg", "0.6"}}};
+  for (const auto& [label, v] : want) {
+    const YAML::Node n = YAML::LoadFile((dir / "out" / "runs" / label / "run.yaml").string());
+    EXPECT_EQ(n["output"]["max_overlap"].as<std::string>(), v.second) << label;
+    if (v.first.empty()) {
+      EXPECT_FALSE(n["breakage"]) << label;
+    } else {
+      EXPECT_EQ(n["breakage"]["criterion"]["theta_0"].as<std::string>(), v.first) << label;
+      EXPECT_EQ(n["breakage"]["criterion"]["sigma_lim_0"].as<std::string>(), "500 MPa") << "the rest is kept";
+    }
+  }
   fs::remove_all(dir);
 }
 

@@ -17,6 +17,8 @@ struct CampaignRun {
   std::string layout;         // "none" or a layout plugin name
   std::string pressure_text;  // as written in the campaign file
   double pressure = 0;        // Pa
+  // per_pressure settings of this run: dotted path in the run file, value as written.
+  std::vector<std::pair<std::string, std::string>> settings;
 };
 
 struct CampaignSpec {
@@ -28,6 +30,7 @@ struct CampaignSpec {
   int threads = 1;             // per run
   double p_a = 101325;         // Eq. 11
   double xi = 0.7;
+  std::vector<std::string> per_pressure_keys;  // dotted paths, in file order
   std::vector<CampaignRun> runs;  // pressures outer, layouts inner
 };
 
@@ -36,8 +39,9 @@ CampaignSpec load_campaign(const std::filesystem::path& file, PluginRegistry& re
 
 // The run file of one run: the base with every `stress` of the protocol's
 // boundary settings set to the run's pressure, `breakage` dropped for
-// `none` or its layout replaced by {type: layout}, `name` = label, and a
-// relative `particles.from` made absolute.
+// `none` or its layout replaced by {type: layout}, `name` = label, the
+// run's per_pressure settings applied (those under `breakage` skipped for
+// `none`), and a relative `particles.from` made absolute.
 YAML::Node campaign_run_file(const CampaignSpec& spec, const CampaignRun& run);
 
 struct CampaignOptions {
