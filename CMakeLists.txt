@@ -13,6 +13,7 @@ set(CMAKE_CXX_VISIBILITY_PRESET hidden)
 set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
 
 option(FRMDEM_BUILD_TESTS "Build the test suite" ON)
+option(FRMDEM_STRESS_TESTS "Also register the long stress tests (label stress: ctest -L stress)" OFF)
 option(FRMDEM_NATIVE "Optimise for the build machine (-march=native)" OFF)
 
 # All build outputs in two folders so the app finds plugins next to itself.

@@ -58,3 +58,10 @@ foreach(f ${example_files})
              WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   endif()
 endforeach()
+# Long versions of the stability tests (docs/stability.md), outside the
+# default suite: cmake -DFRMDEM_STRESS_TESTS=ON, then ctest -L stress.
+if(FRMDEM_STRESS_TESTS)
+  add_test(NAME stress.ConfigFuzz COMMAND frmdem_tests --gtest_filter=ConfigFuzz.*)
+  set_tests_properties(stress.ConfigFuzz PROPERTIES LABELS stress TIMEOUT 3600
+                       ENVIRONMENT FRMDEM_FUZZ_MUTANTS=4000)
+endif()

@@ -50,6 +50,11 @@ std::string label_of(std::string text) {
   return out;
 }
 
+// A `none` run has no breakage section to set.
+bool applies(const CampaignRun& run, const std::string& key) {
+  return !(run.layout == "none" && key.rfind("breakage.", 0) == 0);
+}
+
 std::string read_text(const fs::path& p) {
   std::ifstream in(p);
   std::stringstream ss;
@@ -96,7 +101,7 @@ CampaignSpec load_campaign(const fs::path& file, PluginRegistry& registry) {
   using namespace config;
   const std::string fname = file.string();
   const YAML::Node root = load_file(fname);
-  if (!root.IsMap()) fail_at(root, fname, "a campaign file must be a YAML map with keys: run, pressures, layouts");
+  require_map_root(root, fname, "a campaign file must be a YAML map with keys: run, pressures, layouts");
   static const std::vector<ParamSpec> keys = {
       string("name", "campaign", "campaign name (default: the file name without extension)"),
       string("run", std::nullopt, "the run file the runs are made from, relative to this file"),
@@ -156,7 +161,7 @@ CampaignSpec load_campaign(const fs::path& file, PluginRegistry& registry) {
     if (!pp.IsMap())
       fail_at(pp, fname, "per_pressure must be a map, e.g. {breakage.criterion.theta_0: [3 deg, 4 deg]}");
     for (auto it = pp.begin(); it != pp.end(); ++it) {
-      const std::string key = it->first.as<std::string>();
+      const std::string key = scalar_text(it->first, fname, "a per_pressure key");
       YAML::Node at = s.base_node;
       std::string walked;
       for (std::size_t b = 0; b <= key.size();) {
@@ -213,7 +218,7 @@ YAML::Node campaign_run_file(const CampaignSpec& spec, const CampaignRun& run) {
     }
   }
   for (const auto& [key, value] : run.settings) {
-    if (run.layout == "none" && key.rfind("breakage.", 0) == 0) continue;
+    if (!applies(run, key)) continue;
     YAML::Node at = n;
     for (std::size_t b = 0; b <= key.size();) {
       const std::size_t e = std::min(key.find('.', b), key.size());
@@ -257,7 +262,8 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
     YAML::Emitter em;
     em << campaign_run_file(spec, r);
     std::string varied;
-    for (const auto& [k, v] : r.settings) varied += fmt::format(", {} = {}", k, v);
+    for (const auto& [k, v] : r.settings)
+      if (applies(r, k)) varied += fmt::format(", {} = {}", k, v);
     const std::string text = fmt::format("# made by `frmdem campaign {}` from {} ({} at sigma_3 = {}{})\n{}\n",
                                          spec.file.string(), spec.base.string(), r.layout, r.pressure_text, varied,
                                          em.c_str());
@@ -398,7 +404,7 @@ void write_campaign_comparison(const CampaignSpec& spec, const fs::path& dir) {
     for (const Row& w : rows) {
       std::vector<io::CsvCell> c = {io::CsvCell(w.run->label), io::CsvCell(w.run->layout),
                                     io::CsvCell(w.run->pressure)};
-      for (const auto& kv : w.run->settings) c.emplace_back(kv.second);
+      for (const auto& kv : w.run->settings) c.emplace_back(applies(*w.run, kv.first) ? kv.second : std::string());
       for (const io::CsvCell& x :
            {io::CsvCell(w.status), io::CsvCell(w.wall), io::CsvCell(w.particles), io::CsvCell(w.events),
             io::CsvCell(w.unbroken), io::CsvCell(w.broken), io::CsvCell(w.br), io::CsvCell(w.br_present),

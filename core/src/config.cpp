@@ -400,6 +400,18 @@ Location location_of(const YAML::Node& node, const std::string& file) {
   return loc;
 }
 
+std::string scalar_text(const YAML::Node& node, const std::string& file, const std::string& what) {
+  if (!node.IsScalar()) throw ConfigError(location_of(node, file), what + " must be a single value, not a list or a map");
+  return node.as<std::string>();
+}
+
+void require_map_root(const YAML::Node& root, const std::string& file, const std::string& expected) {
+  if (root.IsMap()) return;
+  Location at = location_of(root, file);
+  if (at.line == 0) throw ConfigError({file, 1, 1}, "the file has no YAML content; " + expected);
+  throw ConfigError(at, expected);
+}
+
 ConfigError::~ConfigError() = default;
 
 ConfigError::ConfigError(const Location& where, const std::string& message)

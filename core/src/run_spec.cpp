@@ -280,7 +280,7 @@ std::vector<fs::path> plugin_search_path(const fs::path& file) {
     if (root.IsMap() && root["plugin_path"]) {
       const YAML::Node pp = root["plugin_path"];
       auto add = [&](const YAML::Node& n) {
-        fs::path p = n.as<std::string>();
+        fs::path p = scalar_text(n, file.string(), "a plugin_path entry");
         if (p.is_relative()) p = file.parent_path() / p;
         extra.push_back(p);
       };
@@ -298,7 +298,7 @@ std::vector<fs::path> plugin_search_path(const fs::path& file) {
 RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
   const std::string fname = file.string();
   YAML::Node root = load_file(fname);
-  if (!root.IsMap()) fail_at(root, fname, "a run file must be a YAML map with keys: particles, protocol, ...");
+  require_map_root(root, fname, "a run file must be a YAML map with keys: particles, protocol, ...");
   RunSpec spec;
   spec.file = file;
   Params top = validate(root, top_level_spec(), fname, "the run file");
@@ -409,8 +409,8 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
       if (!b.IsMap()) fail_at(b, fname, ctx + " must be a map with `name`, `type` and the plugin's parameters");
       if (!b["type"]) fail_at(b, fname, "missing required key 'type' in " + ctx + " (the boundary plugin's name)");
       if (!b["name"]) fail_at(b, fname, "missing required key 'name' in " + ctx + " (used by stages and outputs)");
-      const std::string type = b["type"].as<std::string>();
-      const std::string name = b["name"].as<std::string>();
+      const std::string type = scalar_text(b["type"], fname, ctx + ".type");
+      const std::string name = scalar_text(b["name"], fname, ctx + ".name");
       const LoadedPlugin* lp = nullptr;
       try {
         lp = &registry.find(PluginKind::Boundary, type);
@@ -449,7 +449,7 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
       const std::string ctx = std::string("breakage.") + key;
       if (!n.IsMap()) fail_at(n, fname, ctx + " must be a map with the plugin's `type` and its parameters");
       if (!n["type"]) fail_at(n, fname, "missing required key 'type' in " + ctx + " (the plugin's name)");
-      type = n["type"].as<std::string>();
+      type = scalar_text(n["type"], fname, ctx + ".type");
       const LoadedPlugin* lp = nullptr;
       try {
         lp = &registry.find(kind, type);
@@ -572,7 +572,7 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
       if (!bc.IsMap()) fail_at(bc, fname, ctx + ".boundaries must map boundary names to their settings");
       YAML::Node rbc;
       for (auto it = bc.begin(); it != bc.end(); ++it) {
-        const std::string bname = it->first.as<std::string>();
+        const std::string bname = scalar_text(it->first, fname, "a boundary name");
         auto pos = std::find(spec.boundary_names.begin(), spec.boundary_names.end(), bname);
         if (pos == spec.boundary_names.end()) {
           std::string names;
@@ -635,7 +635,7 @@ RunSpec load_run_spec(const fs::path& file, PluginRegistry& registry) {
       if (!rn.IsMap()) fail_at(rn, fname, "output.voids.region must be a map: {shape: box, lo, hi} or {shape: cylinder, "
                                           "center, radius, z_min, z_max}");
       if (!rn["shape"]) fail_at(rn, fname, "missing required key 'shape' in output.voids.region (box or cylinder)");
-      const std::string shape = rn["shape"].as<std::string>();
+      const std::string shape = scalar_text(rn["shape"], fname, "output.voids.region.shape");
       if (shape != "box" && shape != "cylinder")
         fail_at(rn["shape"], fname, "output.voids.region shape must be box or cylinder, got '" + shape + "'");
       Params rg = validate(rn, voids_region_spec(shape), fname, "output.voids.region (" + shape + ")");

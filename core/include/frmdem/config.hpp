@@ -21,6 +21,13 @@ struct Location {
 
 Location location_of(const YAML::Node& node, const std::string& file);
 
+// A file's top node must be a map: otherwise a ConfigError at the node, or at
+// 1:1 for a file with no YAML content (empty, only comments).
+// The text of a single value; a ConfigError at the node when it is a list or a map.
+std::string scalar_text(const YAML::Node& node, const std::string& file, const std::string& what);
+
+void require_map_root(const YAML::Node& root, const std::string& file, const std::string& expected);
+
 // Every configuration error: what() is "file:line:column: message".
 class ConfigError : public std::runtime_error {
  public:
