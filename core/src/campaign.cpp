@@ -125,7 +125,7 @@ CampaignSpec load_campaign(const fs::path& file, PluginRegistry& registry) {
   if (!(s.xi > 0)) c.fail("xi", "xi must be positive");
 
   s.base = s.file.parent_path() / c.string("run");
-  if (!fs::exists(s.base)) c.fail("run", "no run file " + s.base.string());
+  if (!fs::is_regular_file(s.base)) c.fail("run", "no run file " + s.base.string());
   s.base_node = load_file(s.base.string());
   if (!s.base_node.IsMap() || !s.base_node["protocol"])
     c.fail("run", s.base.string() + " is not a run file with a protocol");

@@ -158,6 +158,7 @@ TEST(Campaign, BadFilesAreErrorsAtTheirLine) {
   check("run: tiny_run.yaml\npressures: [100 kPa]\nlayouts: [none, dfn]\n", "c.yaml:3:17:");
   check("run: tiny_run.yaml\npressures: [100 kPa, 2 m]\nlayouts: [none]\n", "c.yaml:2:");
   check("run: nothere.yaml\npressures: [100 kPa]\nlayouts: [none]\n", "no run file");
+  check("run: ''\npressures: [100 kPa]\nlayouts: [none]\n", "c.yaml:1:6: no run file");  // the folder itself
   check("run: tiny_run.yaml\npresures: [100 kPa]\nlayouts: [none]\n", "did you mean 'pressures'");
   const std::string two = "run: tiny_run.yaml\npressures: [100 kPa, 200 kPa]\nlayouts: [none, dfm]\n";
   check(two + "per_pressure:\n  breakage.criterion.theta: [2 deg, 3 deg]\n",
