@@ -1,12 +1,17 @@
 # The paper's matrix: five confining pressures x {no breakage, DFM,
-# expansion} on the paper-scale specimen of triaxial_expansion.yaml (Table 2,
-# theta_0 = 7 deg), 15 runs, each to 30 % axial strain; `frmdem campaign`
-# runs them a few at a time, skips the ones already completed, and writes
+# expansion} on the paper-scale specimen of triaxial_expansion.yaml (Table 2),
+# 15 runs, each to 30 % axial strain; `frmdem campaign` runs them a few at a
+# time, skips the ones already completed, and writes
 # runs/paper_campaign/comparison/ (Tables 3-4 analogues, critical-state lines).
-# Long: the breakage runs take about half an hour each on one core at 1 MPa.
+# theta_0 is set per pressure so that the expansion runs break Table 4's
+# share of the originals (docs/validation.md, "Calibrating theta_0"); DFM runs
+# with the same values. Long: hours per breakage run at 1-2 MPa on one core.
 # Run: frmdem campaign examples/paper_campaign.yaml
 name: paper_campaign
 run: triaxial_expansion.yaml
 pressures: [50 kPa, 100 kPa, 500 kPa, 1 MPa, 2 MPa]
 layouts: [none, dfm, expansion]
 threads: 1
+per_pressure:
+  # first estimates from the 50 and 100 kPa sweeps and the theta_0 = 7 deg runs
+  breakage.criterion.theta_0: [2.6 deg, 3.3 deg, 5.4 deg, 6.2 deg, 7.6 deg]
