@@ -372,3 +372,87 @@ TEST(Breakage, EventCostDoesNotGrowWithSpecimenSize) {
   // O(N) per event would give ~10x here.
   EXPECT_LT(per_event[1] / per_event[0], 3.0);
 }
+
+// A burst: 200 grains of a loaded 360-grain specimen break in one call (one
+// step), with each layout; then 2000 steps. No state goes non-finite, no
+// particle is lost or leaves the walls, the energy the burst injects is what
+// its records report, and the specimen calms down afterwards instead of
+// running away.
+TEST(Breakage, BurstOf200EventsInOneStepStaysBoundedWithEveryLayout) {
+  const int n_side = 10, layers = 6;
+  const double a = kLattice, R = 0.5 * a * n_side + 0.2e-3;
+  for (const std::string lay : {"dfm", "expansion", "overlap", "mass_scaled"}) {
+    Simulation sim;
+    walls(sim, n_side, layers);
+    CounterRng rng(11, 1);
+    for (int z = 0; z < layers; ++z)
+      for (int y = 0; y < n_side; ++y)
+        for (int x = 0; x < n_side; ++x) {
+          const Vec3 c(a * (x - 0.5 * (n_side - 1)), a * (y - 0.5 * (n_side - 1)), a * z);
+          if (std::hypot(c.x(), c.y()) < R - 1.2e-3) sim.add_particle(test::sphere(c, rng.uniform(0.8e-3, 1.2e-3)));
+        }
+    // Damped, as every straining stage of a run is; breakage only where the test says.
+    sim.set_local_damping(0.3);
+    sim.set_breakage(setup(lay, "{}", kUnbreakable));
+    sim.init();
+    for (int s = 0; s < 50; ++s) sim.step();
+    const std::size_t n0 = sim.particles.size();
+    ASSERT_GE(n0, 300u);
+    const double m0 = total_mass(sim.particles);
+    // The 200 most loaded grains: neighbours of neighbours, the worst case for the layouts.
+    std::vector<Index> order(n0);
+    for (std::size_t i = 0; i < n0; ++i) order[i] = static_cast<Index>(i);
+    const auto& f = sim.max_normal_force();
+    std::sort(order.begin(), order.end(), [&](Index x, Index y) { return f[x] > f[y]; });
+    std::vector<FailingParticle> which;
+    for (int k = 0; k < 200; ++k) which.push_back({order[k], 1, 1});
+    const double before = sim.kinetic_energy() + sim.elastic_energy();
+    ASSERT_EQ(sim.break_particles(which), 200u) << lay;
+    double injected = 0, dm = 0;
+    int daughters = 0;
+    double born_overlap = 0;
+    for (const auto& r : sim.breakage_events()) {
+      born_overlap = std::max(born_overlap, r.max_overlap_after);
+      injected += (r.kinetic_after + r.elastic_after) - (r.kinetic_before + r.elastic_before);
+      dm += r.mass_after - r.mass_before;
+      daughters += r.daughters;
+    }
+    const double after = sim.kinetic_energy() + sim.elastic_energy();
+    EXPECT_NEAR(injected, after - before, 1e-9 * std::max(before, after)) << lay << ": the records are the change";
+    EXPECT_EQ(sim.particles.size(), n0 - 200 + static_cast<std::size_t>(daughters)) << lay;
+    // The overlap layout's daughters overlap by design (siblings by 0.24 (r_a + r_b); more where neighbouring
+    // parents both grew), and the 2.8 J it injects here squeezes them further for a few steps: measured 0.65 of
+    // the smaller radius after the first step, 0.86 at the sixth, 0.12 by step 200. It runs under the guard
+    // the paper-scale examples use (output.max_overlap: 1); the other layouts under the default 0.5.
+    sim.step();
+    const double left_overlap = sim.max_overlap_ratio();
+    if (lay == "overlap") sim.set_max_overlap(1.0);
+    double peak = after;
+    std::size_t lost = 0;
+    for (int s = 1; s < 2000; ++s) {
+      sim.step();
+      ASSERT_FALSE(sim.check_health().has_value()) << lay << " step " << s << ": " << sim.check_health()->what;
+      for (const auto& r : sim.breakage_events()) lost += r.removed;
+      peak = std::max(peak, sim.kinetic_energy() + sim.elastic_energy());
+    }
+    const double end = sim.kinetic_energy() + sim.elastic_energy();
+    // Every particle is accounted for (engulfed fragments are removed as fines, with a record) and inside.
+    EXPECT_EQ(sim.particles.size() + lost, n0 - 200 + static_cast<std::size_t>(daughters)) << lay;
+    EXPECT_NEAR(total_mass(sim.particles) + sim.breakage_totals().mass_removed, m0 + dm, 1e-12 * m0) << lay;
+    double vmax = 0;
+    for (std::size_t i = 0; i < sim.particles.size(); ++i) {
+      const Vec3& x = sim.particles.pos[i];
+      EXPECT_LT(std::hypot(x.x(), x.y()), R) << lay << ": particle " << sim.particles.id[i] << " left the cylinder";
+      EXPECT_GT(x.z(), -1.1e-3) << lay;
+      EXPECT_LT(x.z(), a * layers - 0.9e-3) << lay;
+      vmax = std::max(vmax, sim.particles.vel[i].norm());
+    }
+    // Bounded: with fixed walls and damping no step may add energy to what the burst left; a blow-up would.
+    EXPECT_LE(peak, after * (1 + 1e-6)) << lay;
+    EXPECT_LT(end, 0.1 * after) << lay;
+    std::printf("[ measured ] %s: %zu grains, 200 events -> %d daughters; kinetic + elastic %.4e J before, %.4e J "
+                "after (injected %+.4e J), peak %.4e J, %.4e J after 2000 steps; %zu engulfed removed; max speed "
+                "%.3g m/s; largest overlap at birth %.3f, after the burst %.3f of the smaller radius\n",
+                lay.c_str(), n0, daughters, before, after, injected, peak, end, lost, vmax, born_overlap, left_overlap);
+  }
+}
