@@ -64,4 +64,7 @@ if(FRMDEM_STRESS_TESTS)
   add_test(NAME stress.ConfigFuzz COMMAND frmdem_tests --gtest_filter=ConfigFuzz.*)
   set_tests_properties(stress.ConfigFuzz PROPERTIES LABELS stress TIMEOUT 3600
                        ENVIRONMENT FRMDEM_FUZZ_MUTANTS=4000)
+  add_test(NAME stress.RepeatedBreakage COMMAND frmdem_tests --gtest_filter=RepeatedBreakage.*)
+  set_tests_properties(stress.RepeatedBreakage PROPERTIES LABELS stress TIMEOUT 3600
+                       ENVIRONMENT "FRMDEM_REPEATED_MS=8;FRMDEM_REPEATED_THETA=5")
 endif()
