@@ -71,6 +71,8 @@ int main(int argc, char** argv) {
   run->add_option("--out", out_dir, "run folder (default: runs/<file name without extension>)");
   run->add_option("--threads", threads, "threads (overrides the file)");
   run->add_flag("--quiet", quiet, "no progress lines");
+  bool resume = false;
+  run->add_flag("--resume", resume, "continue from the run folder's checkpoint/ (the run file must be unchanged)");
 
   std::string check_file;
   auto* check = app.add_subcommand("check", "validate a YAML run file without running it");
@@ -116,6 +118,7 @@ int main(int argc, char** argv) {
       opt.out_dir = out_dir;
       opt.threads = threads;
       opt.quiet = quiet;
+      opt.resume = resume;
       return execute_run(spec, reg, opt);
     }
     if (*check) {

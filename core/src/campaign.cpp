@@ -193,6 +193,7 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
     const CampaignRun* run;
     fs::path folder, file;
     bool skip = false;
+    bool resume = false;  // an unchanged run stopped with a checkpoint: continued, not restarted
     int code = 0;
     double seconds = 0;
   };
@@ -213,12 +214,14 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
     if (!same) io::write_file_atomic(j.file, text);
     load_run_spec(j.file, registry);
     j.skip = same && completed(j.folder);
+    j.resume = same && !j.skip && resumable_checkpoint(j.folder);
     jobs.push_back(std::move(j));
   }
   if (options.dry_run) {
     if (!options.quiet)
       for (const Job& j : jobs)
-        fmt::print("{:<24} {} ({})\n", j.run->label, j.file.string(), j.skip ? "completed" : "to run");
+        fmt::print("{:<24} {} ({})\n", j.run->label, j.file.string(),
+                   j.skip ? "completed" : (j.resume ? "to resume from its checkpoint" : "to run"));
     return 0;
   }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -240,8 +243,9 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
       if (j.skip) continue;
       const auto t0 = std::chrono::steady_clock::now();
       const std::string cmd =
-          fmt::format("'{}' run '{}' --out '{}' --threads {} --quiet > '{}' 2>&1", options.frmdem_exe.string(),
-                      j.file.string(), j.folder.string(), spec.threads, (j.folder / "stdout.txt").string());
+          fmt::format("'{}' run '{}' --out '{}' --threads {} --quiet{} > '{}' 2>&1", options.frmdem_exe.string(),
+                      j.file.string(), j.folder.string(), spec.threads, j.resume ? " --resume" : "",
+                      (j.folder / "stdout.txt").string());
       if (stop || g_interrupted) return;
       const int rc = shell(cmd);
       j.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : 128;

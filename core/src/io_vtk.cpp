@@ -293,6 +293,14 @@ PvdSeries::PvdSeries(fs::path pvd_path, bool resume) : path_(std::move(pvd_path)
   write();
 }
 
+void PvdSeries::keep_first(std::size_t n) {
+  if (n > entries_.size())
+    throw FileError(path_, 0, fmt::format("cannot resume: {} datasets, fewer than the {} the checkpoint recorded",
+                                          entries_.size(), n));
+  entries_.resize(n);
+  write();
+}
+
 void PvdSeries::add(double time, const fs::path& file, int part) {
   if (!std::isfinite(time))
     throw std::invalid_argument(fmt::format("PvdSeries {}: time {} is not finite", path_.string(), time));

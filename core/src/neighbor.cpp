@@ -170,6 +170,33 @@ inline void search_coarser_level(const Level& L, const Sphere* S, const Index* i
 
 }  // namespace
 
+void NeighborList::restore(const Particles& p, std::span<const SavedPair> pairs, std::uint64_t builds) {
+  pi.clear();
+  pj.clear();
+  shear.clear();
+  touching.clear();
+  id_at_build_.clear();
+  build(p);
+  for (const SavedPair& s : pairs) {
+    const Index a = p.index_of(s.i), b = p.index_of(s.j);
+    bool found = false;
+    if (a != kNoIndex && b != kNoIndex) {
+      for (std::uint32_t q = inc_offset[a]; q < inc_offset[a + 1] && !found; ++q) {
+        const std::uint32_t k = inc[q] >> 1;
+        if (pi[k] == a && pj[k] == b) shear[k] = s.shear;
+        else if (pi[k] == b && pj[k] == a) shear[k] = -s.shear;
+        else continue;
+        touching[k] = 1;
+        found = true;
+      }
+    }
+    if (!found)
+      throw std::runtime_error("contact of particles " + std::to_string(s.i) + " and " + std::to_string(s.j) +
+                               " is not in the neighbour list of the saved particles");
+  }
+  builds_ = builds;
+}
+
 void NeighborList::build(const Particles& p) {
   if (!(skin_ >= 0)) throw std::invalid_argument("neighbor list skin must be >= 0");
   // Copies of a list share scratch through the shared_ptr; never let two lists write one.

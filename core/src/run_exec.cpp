@@ -11,12 +11,20 @@
 #include <nlohmann/json.hpp>
 
 #include <atomic>
+#include <bit>
+#include <cstdlib>
 #include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <optional>
+#include <sstream>
+
+#include <fcntl.h>
+#include <stdio.h>
+#include <unistd.h>
 
 namespace frmdem {
 
@@ -79,11 +87,14 @@ struct FrameExtras {
 // Writes a run's files; owns the open streams.
 class RunFolder {
  public:
-  RunFolder(const fs::path& dir, const Simulation& sim, bool vtk, bool specimen, const FrameExtras& extras = {})
+  // append: continue the files of a checkpointed run (already cut back to the checkpoint).
+  RunFolder(const fs::path& dir, const Simulation& sim, bool vtk, bool specimen, const FrameExtras& extras,
+            bool append)
       : dir_(dir), vtk_(vtk), breakage_(sim.breakage_configured()), extras_(extras) {
     fs::create_directories(dir_);
     if (vtk_) fs::create_directories(dir_ / "vtk");
-    log_.open(dir_ / "log.txt", std::ios::trunc);
+    log_.open(dir_ / "log.txt", append ? std::ios::app : std::ios::trunc);
+    const auto mode = append ? io::CsvWriter::Mode::append : io::CsvWriter::Mode::truncate;
     columns_ = {"step", "time", "stage", "particles", "contacts", "wall_contacts", "kinetic_energy",
                 "elastic_energy", "gravity_energy", "unbalanced_force_ratio", "dt", "max_overlap_ratio"};
     for (std::size_t k = 0; k < sim.boundary_count(); ++k) {
@@ -105,14 +116,15 @@ class RunFolder {
                                    "value", "threshold", "layout", "daughters", "first_daughter_id",
                                    "min_daughter_radius", "volume_before", "volume_after", "mass_before",
                                    "mass_after", "kinetic_before", "kinetic_after", "elastic_before",
-                                   "elastic_after", "energy_change", "local_steps", "max_overlap_after"});
+                                   "elastic_after", "energy_change", "local_steps", "max_overlap_after"},
+          mode);
     }
-    csv_ = std::make_unique<io::CsvWriter>(dir_ / "timeseries.csv", columns_);
+    csv_ = std::make_unique<io::CsvWriter>(dir_ / "timeseries.csv", columns_, mode);
     if (vtk_) {
-      particles_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "particles.pvd");
-      if (sim.boundary_count()) walls_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "walls.pvd");
-      if (extras_.force_chains) chains_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "force_chains.pvd");
-      if (extras_.section) section_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "section.pvd");
+      particles_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "particles.pvd", append);
+      if (sim.boundary_count()) walls_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "walls.pvd", append);
+      if (extras_.force_chains) chains_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "force_chains.pvd", append);
+      if (extras_.section) section_pvd_ = std::make_unique<io::PvdSeries>(dir_ / "section.pvd", append);
     }
   }
 
@@ -157,13 +169,17 @@ class RunFolder {
     for (const double m : sim.particles.mass) grading_mass0_ += m;
     bp0_ = breakage_potential(sim.particles);
     sieves_ = default_sieves(2 * sim.particles.max_radius());
+    open_grading(io::CsvWriter::Mode::truncate);
+  }
+  void open_grading(io::CsvWriter::Mode mode) {
     fs::create_directories(dir_ / "gsd");
     gsd_index_ = std::make_unique<io::CsvWriter>(
         dir_ / "gsd" / "index.csv",
         std::vector<std::string>{"frame", "file", "time", "stage", "particles", "unbroken_originals", "fragments",
-                                 "mass", "breakage_potential", "relative_breakage", "relative_breakage_present"});
-    gsd_generations_ = std::make_unique<io::CsvWriter>(dir_ / "gsd" / "generations.csv",
-                                                       std::vector<std::string>{"frame", "time", "generation", "count"});
+                                 "mass", "breakage_potential", "relative_breakage", "relative_breakage_present"},
+        mode);
+    gsd_generations_ = std::make_unique<io::CsvWriter>(
+        dir_ / "gsd" / "generations.csv", std::vector<std::string>{"frame", "time", "generation", "count"}, mode);
   }
   bool grading_reference_set() const { return gsd_index_ != nullptr; }
   // Hardin's B_r against the reference: lost mass as fines (default) or ignored.
@@ -303,33 +319,71 @@ class RunFolder {
         false);
   }
 
-  // Packing plus contact history: enough to look at and to start from.
-  void checkpoint(const Simulation& sim, const fs::path& sub, const std::string& why) {
-    const fs::path d = dir_ / sub;
-    fs::create_directories(d);
-    io::write_packing(d / "packing.csv", sim.particles,
-                      {{"time", fmt::format("{:.17g}", sim.time())},
-                       {"step", std::to_string(sim.step_count())}, {"reason", why}});
-    std::string hist = "id_i,id_j,shear_x,shear_y,shear_z\n";
-    const auto& nb = sim.neighbors;
-    for (std::size_t k = 0; k < nb.size(); ++k) {
-      if (!nb.touching[k]) continue;
-      hist += fmt::format("{},{},{:.17g},{:.17g},{:.17g}\n", sim.particles.id[nb.pi[k]], sim.particles.id[nb.pj[k]],
-                          nb.shear[k].x(), nb.shear[k].y(), nb.shear[k].z());
+  // Restart: the references, the frame counters and how far each appended
+  // file and .pvd series had got, so that a resume cuts them back there.
+  nlohmann::json save() const {
+    nlohmann::json j;
+    j["solid0"] = solid0_;
+    j["mass0"] = mass0_;
+    j["grading"] = gsd_index_ != nullptr;
+    j["grading_mass0"] = grading_mass0_;
+    j["bp0"] = bp0_;
+    j["sieves"] = sieves_;
+    j["gsd_frame"] = gsd_frame_;
+    j["frame"] = frame_;
+    j["voids_frame"] = voids_frame_;
+    j["section"] = {section_fixed_, section_axis_x_, section_plane_y_, extras_.section_settings.spacing,
+                    extras_.section_settings.width};
+    if (first_event_) {
+      const BreakageRecord& e = *first_event_;
+      j["first_event"] = {e.time, e.step, e.parent, e.parent_radius, e.value, e.threshold};
     }
-    io::write_file_atomic(d / "contacts.csv", hist);
-    YAML::Node st;
-    st["time"] = sim.time();
-    st["step"] = sim.step_count();
-    st["reason"] = why;
-    for (std::size_t k = 0; k < sim.boundary_count(); ++k) st["boundaries"][sim.boundary_name(k)] = sim.boundary(k).save();
-    YAML::Emitter em;
-    em << st;
-    io::write_file_atomic(d / "state.yaml", std::string(em.c_str()) + "\n");
+    nlohmann::json files = nlohmann::json::object();
+    files["log.txt"] = fs::file_size(dir_ / "log.txt");
+    for (const io::CsvWriter* w : {csv_.get(), events_.get(), gsd_index_.get(), gsd_generations_.get(), voids_csv_.get()})
+      if (w) files[fs::relative(w->path(), dir_).generic_string()] = fs::file_size(w->path());
+    j["files"] = files;
+    nlohmann::json pvd = nlohmann::json::object();
+    for (const io::PvdSeries* s : {particles_pvd_.get(), walls_pvd_.get(), chains_pvd_.get(), section_pvd_.get()})
+      if (s) pvd[s->path().filename().string()] = s->entries().size();
+    j["pvd"] = pvd;
+    return j;
+  }
+  // After the files were cut back (cut_back_outputs) and opened for appending.
+  void load(const nlohmann::json& j) {
+    solid0_ = j.at("solid0").get<double>();
+    mass0_ = j.at("mass0").get<double>();
+    grading_mass0_ = j.at("grading_mass0").get<double>();
+    bp0_ = j.at("bp0").get<double>();
+    sieves_ = j.at("sieves").get<std::vector<double>>();
+    if (j.at("grading").get<bool>()) open_grading(io::CsvWriter::Mode::append);
+    gsd_frame_ = j.at("gsd_frame").get<std::size_t>();
+    frame_ = j.at("frame").get<int>();
+    voids_frame_ = j.at("voids_frame").get<int>();
+    const auto& sec = j.at("section");
+    section_fixed_ = sec.at(0).get<bool>();
+    section_axis_x_ = sec.at(1).get<double>();
+    section_plane_y_ = sec.at(2).get<double>();
+    extras_.section_settings.spacing = sec.at(3).get<double>();
+    extras_.section_settings.width = sec.at(4).get<double>();
+    if (j.contains("first_event")) {
+      const auto& e = j["first_event"];
+      BreakageRecord r;
+      r.time = e.at(0).get<double>();
+      r.step = e.at(1).get<std::uint64_t>();
+      r.parent = e.at(2).get<Id>();
+      r.parent_radius = e.at(3).get<double>();
+      r.value = e.at(4).get<double>();
+      r.threshold = e.at(5).get<double>();
+      first_event_ = r;
+    }
+    const auto& pvd = j.at("pvd");
+    for (io::PvdSeries* s : {particles_pvd_.get(), walls_pvd_.get(), chains_pvd_.get(), section_pvd_.get()})
+      if (s) s->keep_first(pvd.value(s->path().filename().string(), std::size_t(0)));
   }
 
   // output.voids: voids/voids.csv gets one row per frame.
-  void enable_voids(const std::pair<voids::Region, voids::Options>& setup) {
+  void enable_voids(const std::pair<voids::Region, voids::Options>& setup, bool append) {
     voids_setup_ = setup;
     fs::create_directories(dir_ / "voids");
     voids_csv_ = std::make_unique<io::CsvWriter>(
@@ -339,7 +393,8 @@ class RunFolder {
                                  "pore_distance_median", "pore_distance_p10", "pore_distance_p25",
                                  "pore_distance_p75", "pore_distance_p90", "pore_distance_max", "extended_voxels",
                                  "void_components", "void_specks", "largest_component_volume",
-                                 "largest_component_fraction"});
+                                 "largest_component_fraction"},
+        append ? io::CsvWriter::Mode::append : io::CsvWriter::Mode::truncate);
   }
 
   void voids_frame(const Simulation& sim, const std::string& stage) {
@@ -412,7 +467,202 @@ class RunFolder {
   double section_axis_x_ = 0, section_plane_y_ = 0;
 };
 
+// The resolved configuration a checkpoint belongs to (threads left out:
+// they do not change the results).
+std::string checkpoint_config(const RunSpec& spec) {
+  YAML::Node r = YAML::Clone(spec.resolved);
+  r.remove("threads");
+  r["frmdem_version"] = FRMDEM_VERSION;
+  YAML::Emitter em;
+  em << r;
+  return std::string(em.c_str()) + "\n";
+}
+
+// Writes dir/checkpoint/ whole: into a new folder first, swapped into place
+// at the end, so a kill while writing leaves the previous checkpoint intact.
+void write_checkpoint(const fs::path& dir, const Simulation& sim, const std::string& why, bool resumable,
+                      const nlohmann::json& run, const std::string& config) {
+  const fs::path final_dir = dir / "checkpoint";
+  const fs::path tmp = dir / fmt::format("checkpoint.tmp-{}", ::getpid());
+  fs::remove_all(tmp);
+  fs::create_directories(tmp);
+  ckpt::Writer w;
+  sim.save_state(w);
+  io::write_file_atomic(tmp / "kernel.bin", w.bytes());
+  io::write_file_atomic(tmp / "run.json", run.dump(1) + "\n");
+  io::write_file_atomic(tmp / "config.yaml", config);
+  // For reading by eye and for `particles: {from: .../checkpoint/packing.csv}`.
+  io::write_packing(tmp / "packing.csv", sim.particles,
+                    {{"time", fmt::format("{:.17g}", sim.time())},
+                     {"step", std::to_string(sim.step_count())}, {"reason", why}});
+  std::string hist = "id_i,id_j,shear_x,shear_y,shear_z\n";
+  const auto& nb = sim.neighbors;
+  for (std::size_t k = 0; k < nb.size(); ++k) {
+    if (!nb.touching[k]) continue;
+    hist += fmt::format("{},{},{:.17g},{:.17g},{:.17g}\n", sim.particles.id[nb.pi[k]], sim.particles.id[nb.pj[k]],
+                        nb.shear[k].x(), nb.shear[k].y(), nb.shear[k].z());
+  }
+  io::write_file_atomic(tmp / "contacts.csv", hist);
+  YAML::Node st;
+  st["time"] = sim.time();
+  st["step"] = sim.step_count();
+  st["reason"] = why;
+  st["resumable"] = resumable;
+  for (std::size_t k = 0; k < sim.boundary_count(); ++k) st["boundaries"][sim.boundary_name(k)] = sim.boundary(k).save();
+  if (sim.breakage_configured()) st["criterion"] = sim.breakage().criterion->save();
+  YAML::Emitter em;
+  em << st;
+  io::write_file_atomic(tmp / "state.yaml", std::string(em.c_str()) + "\n");  // last: its presence marks a whole folder
+  if (fs::exists(final_dir)) {
+    // One atomic exchange where the file system has it; else two renames.
+    if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, final_dir.c_str(), RENAME_EXCHANGE) != 0) {
+      const fs::path old = dir / fmt::format("checkpoint.old-{}", ::getpid());
+      fs::remove_all(old);
+      fs::rename(final_dir, old);
+      fs::rename(tmp, final_dir);
+      fs::remove_all(old);
+    }
+    fs::remove_all(tmp);  // the previous checkpoint, after an exchange
+  } else {
+    fs::rename(tmp, final_dir);
+  }
+}
+
+struct Checkpoint {
+  fs::path dir;      // the run folder's checkpoint/
+  YAML::Node state;  // state.yaml
+  nlohmann::json run;
+};
+
+// Reads and checks a run folder's checkpoint before anything is changed.
+Checkpoint read_checkpoint(const fs::path& run_dir, const std::string& config) {
+  Checkpoint c;
+  c.dir = run_dir / "checkpoint";
+  const fs::path sf = c.dir / "state.yaml";
+  if (!fs::exists(sf))
+    throw std::runtime_error(fmt::format("cannot resume: no checkpoint in {} (no {}); a checkpoint is written on "
+                                         "Ctrl-C, SIGTERM and every output.checkpoint_every",
+                                         run_dir.string(), sf.string()));
+  try {
+    c.state = YAML::LoadFile(sf.string());
+  } catch (const YAML::Exception& e) {
+    throw io::FileError(sf, e.mark.line + 1, "corrupt checkpoint file: " + e.msg);
+  }
+  if (!c.state["resumable"] || !c.state["resumable"].as<bool>())
+    throw std::runtime_error(fmt::format("cannot resume: {} was written at a {} (step {}); it is kept for diagnosis, "
+                                         "and a resume would only repeat it",
+                                         c.dir.string(), c.state["reason"].as<std::string>("?"),
+                                         c.state["step"].as<std::string>("?")));
+  const fs::path cf = c.dir / "config.yaml";
+  std::ifstream in(cf);
+  if (!in) throw io::FileError(cf, 0, "cannot open the checkpoint file");
+  const std::string saved((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (saved != config) {
+    // The first line that differs says what changed.
+    std::istringstream a(saved), b(config);
+    std::string la, lb;
+    int line = 0;
+    for (;;) {
+      ++line;
+      const bool ga = static_cast<bool>(std::getline(a, la)), gb = static_cast<bool>(std::getline(b, lb));
+      if (!ga || !gb || la != lb) {
+        if (!ga) la = "(end)";
+        if (!gb) lb = "(end)";
+        break;
+      }
+    }
+    throw std::runtime_error(fmt::format(
+        "cannot resume: the run file's configuration differs from the one the checkpoint was made with ({}, line {}: "
+        "checkpoint '{}', run file '{}'); restore the run file, or start again without --resume",
+        cf.string(), line, la, lb));
+  }
+  const fs::path rf = c.dir / "run.json";
+  std::ifstream rin(rf);
+  if (!rin) throw io::FileError(rf, 0, "cannot open the checkpoint file");
+  try {
+    c.run = nlohmann::json::parse(rin);
+  } catch (const nlohmann::json::exception& e) {
+    throw io::FileError(rf, 0, std::string("corrupt checkpoint file: ") + e.what());
+  }
+  return c;
+}
+
+// Cuts every appended file back to its size at the checkpoint.
+void cut_back_outputs(const fs::path& run_dir, const nlohmann::json& files) {
+  for (const auto& [name, size] : files.items()) {
+    const fs::path f = run_dir / name;
+    const auto want = size.get<std::uintmax_t>();
+    std::error_code ec;
+    const auto have = fs::file_size(f, ec);
+    if (ec || have < want)
+      throw io::FileError(f, 0, fmt::format("cannot resume: the checkpoint needs its first {} bytes, the file has {}",
+                                            want, ec ? std::string("none (missing)") : std::to_string(have)));
+    fs::resize_file(f, want);
+  }
+}
+
+// The row a straining stage keeps for its summary, as bit patterns (a row may hold NaN or inf).
+nlohmann::json row_bits(const SpecimenRow& r) {
+  nlohmann::json a = nlohmann::json::array();
+  auto put = [&a](double v) { a.push_back(std::bit_cast<std::uint64_t>(v)); };
+  for (double v : {r.axial_strain, r.volumetric_strain, r.void_ratio, r.sigma_1, r.sigma_3, r.stress_ratio,
+                   r.p_boundary, r.q_boundary, r.p, r.q, r.q_over_p, r.coordination, r.mechanical_coordination,
+                   r.rattlers, r.axial_rate, r.inertial_number})
+    put(v);
+  for (int k = 0; k < 9; ++k) put(r.love_weber.data()[k]);
+  return a;
+}
+SpecimenRow row_from_bits(const nlohmann::json& a) {
+  SpecimenRow r;
+  std::size_t k = 0;
+  auto get = [&]() { return std::bit_cast<double>(a.at(k++).get<std::uint64_t>()); };
+  for (double* v : {&r.axial_strain, &r.volumetric_strain, &r.void_ratio, &r.sigma_1, &r.sigma_3, &r.stress_ratio,
+                    &r.p_boundary, &r.q_boundary, &r.p, &r.q, &r.q_over_p, &r.coordination,
+                    &r.mechanical_coordination, &r.rattlers, &r.axial_rate, &r.inertial_number})
+    *v = get();
+  for (int c = 0; c < 9; ++c) r.love_weber.data()[c] = get();
+  return r;
+}
+
+nlohmann::json totals_json(const BreakageTotals& t) {
+  return {t.events, t.local_steps, t.volume_lost, t.mass_lost, t.energy_injected, t.removed, t.volume_removed,
+          t.mass_removed};
+}
+BreakageTotals totals_from(const nlohmann::json& j) {
+  BreakageTotals t;
+  t.events = j.at(0).get<std::uint64_t>();
+  t.local_steps = j.at(1).get<std::uint64_t>();
+  t.volume_lost = j.at(2).get<double>();
+  t.mass_lost = j.at(3).get<double>();
+  t.energy_injected = j.at(4).get<double>();
+  t.removed = j.at(5).get<std::uint64_t>();
+  t.volume_removed = j.at(6).get<double>();
+  t.mass_removed = j.at(7).get<double>();
+  return t;
+}
+
+// What the stage loop keeps from step to step (a checkpoint saves it).
+struct StageProgress {
+  double t0 = 0;
+  std::uint64_t s0 = 0;
+  std::uint64_t grow_left = 0;
+  double grow_target = 0;
+  double next_out = 0, next_vtk = 0, next_voids = 0;
+  std::uint64_t next_out_step = 0;
+  BreakageTotals breakage0;  // totals at the stage start
+  double wall_before = 0;    // wall seconds of the stage before a resume
+};
+
 }  // namespace
+
+bool resumable_checkpoint(const fs::path& run_folder) {
+  try {
+    const YAML::Node st = YAML::LoadFile((run_folder / "checkpoint" / "state.yaml").string());
+    return st["resumable"] && st["resumable"].as<bool>();
+  } catch (const std::exception&) {
+    return false;
+  }
+}
 
 int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions& options) {
   // Everything that can fail on input fails before the folder is touched.
@@ -424,14 +674,33 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   const fs::path dir = options.out_dir.empty() ? fs::path("runs") / spec.file.stem() : options.out_dir;
   const bool vtk = spec.output.boolean("vtk");
   const double progress_every = spec.output.quantity("progress_every");
+  const double checkpoint_every = spec.output.quantity("checkpoint_every");
   const auto health_every = static_cast<std::uint64_t>(spec.output.integer("health_every"));
+  const std::string config_text = checkpoint_config(spec);
 
-  YAML::Node resolved = YAML::Clone(spec.resolved);
-  resolved["frmdem_version"] = FRMDEM_VERSION;
-  resolved["source_file"] = fs::absolute(spec.file).lexically_normal().string();
-  if (options.threads > 0) resolved["threads"] = options.threads;
-  fs::create_directories(dir);
-  {
+  // A resume reads and checks the whole checkpoint, and loads the kernel's
+  // part, before any file of the folder changes.
+  std::optional<Checkpoint> ck;
+  if (options.resume) {
+    ck = read_checkpoint(dir, config_text);
+    ckpt::Reader kernel(ck->dir / "kernel.bin");
+    sim->load_state(kernel);
+    try {
+      (void)ck->run.at("loop").at("stage").get<std::size_t>();
+      (void)ck->run.at("folder").at("files");
+    } catch (const nlohmann::json::exception& e) {
+      throw io::FileError(ck->dir / "run.json", 0, std::string("corrupt checkpoint file: ") + e.what());
+    }
+    cut_back_outputs(dir, ck->run["folder"]["files"]);
+  }
+  const nlohmann::json* loop = ck ? &ck->run["loop"] : nullptr;
+
+  if (!ck) {
+    YAML::Node resolved = YAML::Clone(spec.resolved);
+    resolved["frmdem_version"] = FRMDEM_VERSION;
+    resolved["source_file"] = fs::absolute(spec.file).lexically_normal().string();
+    if (options.threads > 0) resolved["threads"] = options.threads;
+    fs::create_directories(dir);
     YAML::Emitter em;
     em << resolved;
     io::write_file_atomic(dir / "config.resolved.yaml", std::string(em.c_str()) + "\n");
@@ -441,10 +710,11 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   extras.section = spec.section;
   extras.section_settings = {spec.section_spacing, spec.section_width};
   if (spec.specimen.given) extras.lateral = spec.specimen.lateral;
-  RunFolder out(dir, *sim, vtk, spec.specimen.given, extras);
+  RunFolder out(dir, *sim, vtk, spec.specimen.given, extras, ck.has_value());
   const bool voids_on = spec.output.given("voids");  // nothing is computed unless asked for
   const double voids_every = voids_on ? spec.voids.quantity("every") : 0;
-  if (voids_on) out.enable_voids(voids_setup(spec));
+  if (voids_on) out.enable_voids(voids_setup(spec), ck.has_value());
+  if (ck) out.load(ck->run["folder"]);
   SpecimenProbe probe(spec.specimen);
   if (spec.specimen.given) {
     sim->record_pair_forces(true);  // the Love-Weber stress of every row needs them
@@ -459,6 +729,13 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   std::vector<SpecimenRow> stage_rows;
   // A stage that ends on a due output would write the same state twice.
   std::uint64_t last_row = UINT64_MAX, last_frame = UINT64_MAX, last_gsd = UINT64_MAX, last_voids = UINT64_MAX;
+  if (loop) {
+    const auto& last = loop->at("last_outputs");
+    last_row = last.at(0).get<std::uint64_t>();
+    last_frame = last.at(1).get<std::uint64_t>();
+    last_gsd = last.at(2).get<std::uint64_t>();
+    last_voids = last.at(3).get<std::uint64_t>();
+  }
   sim->bus.subscribe<OutputDue>([&](const OutputDue& e) {
     // Keyed by stage too: a stage's first row repeats the last state of the one before, with strains from zero.
     const std::uint64_t step = e.sim.step_count() * 64 + stage_index % 64;
@@ -480,10 +757,18 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   });
   if (sim->breakage_configured())
     sim->bus.subscribe<Breakage>([&](const Breakage& e) { out.events(e.sim, stage_name); });
-  out.log(fmt::format("frmdem {} run '{}': {} particles, {} boundaries, {} stages, {} thread(s), output {}",
-                      FRMDEM_VERSION, spec.name, sim->particles.size(), sim->boundary_count(), spec.stages.size(),
-                      sim->settings().threads, dir.string()),
-          !quiet);
+  if (ck) {
+    out.log(fmt::format("frmdem {} run '{}': resumed from checkpoint at step {}, t = {:.17g} s, {} particles, {} "
+                        "thread(s)",
+                        FRMDEM_VERSION, spec.name, sim->step_count(), sim->time(), sim->particles.size(),
+                        sim->settings().threads),
+            !quiet);
+  } else {
+    out.log(fmt::format("frmdem {} run '{}': {} particles, {} boundaries, {} stages, {} thread(s), output {}",
+                        FRMDEM_VERSION, spec.name, sim->particles.size(), sim->boundary_count(), spec.stages.size(),
+                        sim->settings().threads, dir.string()),
+            !quiet);
+  }
 
   g_signal.store(0);
   auto old_int = std::signal(SIGINT, on_signal);
@@ -492,27 +777,38 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     decltype(old_int) a, b;
     ~Restore() { std::signal(SIGINT, a); std::signal(SIGTERM, b); }
   } restore{old_int, old_term};
+  // Tests stop a run at a given step as SIGTERM would, deterministically.
+  std::uint64_t stop_at_step = 0;
+  if (const char* s = std::getenv("FRMDEM_STOP_AT_STEP")) stop_at_step = std::strtoull(s, nullptr, 10);
 
   const auto wall0 = Clock::now();
-  double particle_steps = 0;
-  const std::string dt_how = spec.kernel.dt_fixed > 0 ? std::string("fixed")
-                                                     : fmt::format("Rayleigh x {} at r_min = {:.4g} m",
-                                                                   spec.kernel.dt_safety, sim->particles.min_radius());
-  out.log(fmt::format("time step {:.4g} s ({}), skin {:.4g} m, {} neighbour levels", sim->dt(), dt_how,
-                      sim->settings().skin, sim->neighbors.levels()),
-          !quiet);
-  nlohmann::json stages = nlohmann::json::array();
+  const double wall_before = loop ? loop->at("wall_seconds").get<double>() : 0.0;
+  double particle_steps = loop ? loop->at("particle_steps").get<double>() : 0.0;
+  if (!ck) {
+    const std::string dt_how = spec.kernel.dt_fixed > 0 ? std::string("fixed")
+                                                       : fmt::format("Rayleigh x {} at r_min = {:.4g} m",
+                                                                     spec.kernel.dt_safety, sim->particles.min_radius());
+    out.log(fmt::format("time step {:.4g} s ({}), skin {:.4g} m, {} neighbour levels", sim->dt(), dt_how,
+                        sim->settings().skin, sim->neighbors.levels()),
+            !quiet);
+  }
+  nlohmann::json stages = loop ? loop->at("stages") : nlohmann::json::array();
   std::string status = "completed", message;
   int exit_code = 0;
+  auto last_checkpoint = Clock::now();
+  int stop_signal = 0;            // a stop asked for, waiting for a step that can be checkpointed
+  std::uint64_t stop_waited = 0;  // steps waited so far
 
-  bool breakage_started = false;
-  for (std::size_t si = 0; si < spec.stages.size() && exit_code == 0; ++si) {
+  bool breakage_started = loop ? loop->at("breakage_started").get<bool>() : false;
+  const std::size_t first_stage = loop ? loop->at("stage").get<std::size_t>() : 0;
+  for (std::size_t si = first_stage; si < spec.stages.size() && exit_code == 0; ++si) {
     const StageSpec& st = spec.stages[si];
+    const bool resumed = loop && si == first_stage;  // this stage continues from the checkpoint
     for (const auto& [bi, ctl] : st.controls) sim->boundary(bi).control(ctl);
     sim->set_gravity(st.has_gravity ? st.gravity : spec.kernel.gravity);
     stage_name = st.name;
     stage_index = si;
-    sim->particles.pos0 = sim->particles.pos;  // VTK displacement counts from the start of the stage
+    if (!resumed) sim->particles.pos0 = sim->particles.pos;  // VTK displacement counts from the start of the stage
     sim->set_friction(st.friction >= 0 ? st.friction : spec.kernel.material.friction);
     sim->set_local_damping(st.local_damping >= 0 ? st.local_damping : spec.kernel.material.local_damping);
     sim->set_wall_friction(st.wall_friction);
@@ -525,17 +821,48 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       out.set_grading_reference(*sim);
       sim->bus.publish(OutputDue{*sim, "gsd"});  // frame 0: the reference grading
     }
-    std::uint64_t grow_left = 0;
-    double grow_target = 0;
+    StageProgress pr;
     nlohmann::json stage_extra = nlohmann::json::object();
     stage_rows.clear();
     shear_log = nullptr;
-    if (spec.specimen.given) {
+    // The top platen moves towards the specimen at rate x its initial height.
+    auto drive_top = [&](double velocity) {
+      const std::size_t ti = spec.specimen.top;
+      const auto& info = registry.find(PluginKind::Boundary, spec.boundary_types[ti]).info;
+      YAML::Node c;
+      c["mode"] = "velocity";
+      c["velocity"] = velocity;
+      sim->boundary(ti).control(config::validate(c, info.controls, spec.file.string(), st.name + " (shear)"));
+    };
+    if (resumed) {
+      const auto& lp = *loop;
+      stage_extra = lp.at("stage_extra");
+      for (const auto& r : lp.at("stage_rows")) stage_rows.push_back(row_from_bits(r));
+      if (lp.at("shear").get<bool>()) shear_log = &stage_rows;
+      const auto& ref = lp.at("probe");
+      probe.set_reference_values(ref.at(0).get<double>(), ref.at(1).get<double>(), ref.at(2).get<double>());
+      if (stage_extra.contains("platen_velocity")) drive_top(stage_extra["platen_velocity"].get<double>());
+      const auto& p = lp.at("progress");
+      pr.t0 = p.at(0).get<double>();
+      pr.s0 = p.at(1).get<std::uint64_t>();
+      pr.grow_left = p.at(2).get<std::uint64_t>();
+      pr.grow_target = p.at(3).get<double>();
+      pr.next_out = p.at(4).get<double>();
+      pr.next_vtk = p.at(5).get<double>();
+      pr.next_voids = p.at(6).get<double>();
+      pr.next_out_step = p.at(7).get<std::uint64_t>();
+      pr.breakage0 = totals_from(p.at(8));
+      pr.wall_before = p.at(9).get<double>();
+      // After the stage settings, which the saved states override.
+      const YAML::Node& bs = ck->state["boundaries"];
+      for (std::size_t k = 0; k < sim->boundary_count(); ++k) sim->boundary(k).load(bs[sim->boundary_name(k)]);
+      if (sim->breakage_configured() && ck->state["criterion"]) sim->breakage().criterion->load(ck->state["criterion"]);
+    } else if (spec.specimen.given) {
       probe.set_reference(*sim);
       stage_extra["void_ratio_start"] = probe.void_ratio(*sim);
       if (st.grow_void_ratio > 0) {
-        grow_left = st.grow_steps;
-        grow_target = st.grow_void_ratio;
+        pr.grow_left = st.grow_steps;
+        pr.grow_target = st.grow_void_ratio;
       }
       double rate = st.axial_strain_rate;
       if (st.inertial_number > 0) {
@@ -552,13 +879,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
         rate = st.inertial_number * end / (probe.d50() * std::sqrt(spec.kernel.material.density / p));
       }
       if (rate != 0) {
-        // The top platen moves towards the specimen at rate x its initial height.
-        const std::size_t ti = spec.specimen.top;
-        const auto& info = registry.find(PluginKind::Boundary, spec.boundary_types[ti]).info;
-        YAML::Node c;
-        c["mode"] = "velocity";
-        c["velocity"] = rate * probe.reference_height();
-        sim->boundary(ti).control(config::validate(c, info.controls, spec.file.string(), st.name + " (shear)"));
+        drive_top(rate * probe.reference_height());
         stage_extra["axial_strain_rate"] = rate;
         stage_extra["platen_velocity"] = rate * probe.reference_height();
         stage_extra["d50"] = probe.d50();
@@ -568,91 +889,147 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                 !quiet);
       }
     }
-    sim->bus.publish(StageBegin{*sim, si, st.name});
-    const double t0 = sim->time();
-    const std::uint64_t s0 = sim->step_count();
+    if (!resumed) {
+      sim->bus.publish(StageBegin{*sim, si, st.name});
+      pr.t0 = sim->time();
+      pr.s0 = sim->step_count();
+      pr.next_out = pr.next_vtk = pr.next_voids = pr.t0;
+      pr.next_out_step = pr.s0;
+      pr.breakage0 = sim->breakage_totals();
+    }
+    const double t0 = pr.t0;
+    const std::uint64_t s0 = pr.s0;
     const auto stage_wall0 = Clock::now();
     const double out_every = st.output_every > 0 ? st.output_every : (st.max_time > 0 ? st.max_time / 100 : 0);
     const std::uint64_t out_steps = out_every > 0 ? 0 : std::max<std::uint64_t>(1, st.max_steps / 100);
-    double next_out = t0, next_vtk = t0, next_voids = t0;
-    std::uint64_t next_out_step = s0;
     auto last_progress = Clock::now();
     std::string reason;
-    out.log(fmt::format("stage {} '{}' begins at t = {:.6g} s{}", si + 1, st.name, t0,
-                        sim->breakage_configured()
-                            ? (sim->breakage_active() ? ", particles break (" + sim->breakage().criterion_name + ", " +
-                                                            sim->breakage().layout_name + ")"
-                                                      : ", no breakage")
-                            : ""),
-            !quiet);
-    const BreakageTotals stage_breakage0 = sim->breakage_totals();
+    if (!resumed)
+      out.log(fmt::format("stage {} '{}' begins at t = {:.6g} s{}", si + 1, st.name, t0,
+                          sim->breakage_configured()
+                              ? (sim->breakage_active() ? ", particles break (" + sim->breakage().criterion_name +
+                                                              ", " + sim->breakage().layout_name + ")"
+                                                        : ", no breakage")
+                              : ""),
+              !quiet);
+    const BreakageTotals stage_breakage0 = pr.breakage0;
+    // Everything the run needs to continue from here, with the kernel's,
+    // boundaries' and criterion's own state.
+    auto save_checkpoint = [&](const std::string& why, bool resumable) {
+      const auto t_write = Clock::now();
+      nlohmann::json rows = nlohmann::json::array();
+      for (const auto& r : stage_rows) rows.push_back(row_bits(r));
+      const double stage_wall = pr.wall_before + std::chrono::duration<double>(t_write - stage_wall0).count();
+      nlohmann::json lp = {
+          {"stage", si},
+          {"stages", stages},
+          {"breakage_started", breakage_started},
+          {"stage_extra", stage_extra},
+          {"stage_rows", rows},
+          {"shear", shear_log != nullptr},
+          {"probe", {probe.reference_height(), probe.reference_volume(), probe.d50()}},
+          {"progress",
+           {pr.t0, pr.s0, pr.grow_left, pr.grow_target, pr.next_out, pr.next_vtk, pr.next_voids, pr.next_out_step,
+            totals_json(pr.breakage0), stage_wall}},
+          {"last_outputs", {last_row, last_frame, last_gsd, last_voids}},
+          {"particle_steps", particle_steps},
+          {"wall_seconds", wall_before + std::chrono::duration<double>(t_write - wall0).count()},
+      };
+      write_checkpoint(dir, *sim, why, resumable, {{"loop", lp}, {"folder", out.save()}}, config_text);
+      out.log(fmt::format("checkpoint at step {}, t = {:.6g} s ({}): {} ({:.2f} s)", sim->step_count(), sim->time(),
+                          why, (dir / "checkpoint").string(),
+                          std::chrono::duration<double>(Clock::now() - t_write).count()),
+              false);
+    };
+    bool entering = resumed;  // a resume enters the loop where the checkpoint was written
     for (;;) {
-      const double ts = sim->time() - t0;
-      const std::uint64_t ns = sim->step_count() - s0;
-      if (out_every > 0 ? sim->time() >= next_out - 1e-12 * out_every : ns >= next_out_step - s0) {
-        sim->bus.publish(OutputDue{*sim, "timeseries"});
-        if (out_every > 0) next_out += out_every;
-        else next_out_step += out_steps;
-      }
-      if (st.vtk_every > 0 && sim->time() >= next_vtk - 1e-12 * st.vtk_every) {
-        if (vtk) sim->bus.publish(OutputDue{*sim, "vtk"});
-        sim->bus.publish(OutputDue{*sim, "gsd"});  // grading curves with the frames, VTK or not
-        next_vtk += st.vtk_every;
-      }
-      if (voids_every > 0 && sim->time() >= next_voids - 1e-12 * voids_every) {
-        sim->bus.publish(OutputDue{*sim, "voids"});
-        next_voids += voids_every;
-      }
-      if (st.max_time > 0 && ts >= st.max_time * (1 - 1e-12)) { reason = "time limit"; break; }
-      if (st.max_steps > 0 && ns >= st.max_steps) { reason = "step limit"; break; }
-      if (st.stop_breakage_events > 0 &&
-          sim->breakage_totals().events - stage_breakage0.events >= st.stop_breakage_events) {
-        reason = "breakage events reached";
-        break;
-      }
-      if (st.stop_axial_strain > 0 && probe.measure_axial_strain(*sim) >= st.stop_axial_strain) {
-        reason = "axial strain reached";
-        break;
-      }
-      const bool settling = st.settle_ke > 0 || st.settle_unbalanced > 0 || st.settle_stress > 0;
-      if (settling && grow_left == 0 && ts >= st.settle_after && ns % 100 == 0 && ns > 0) {
-        const bool ke_ok = st.settle_ke == 0 || sim->kinetic_energy() / sim->particles.size() < st.settle_ke;
-        const bool ub_ok = st.settle_unbalanced == 0 || sim->unbalanced_force_ratio() < st.settle_unbalanced;
-        bool stress_ok = true;
-        for (std::size_t b = 0; b < sim->boundary_count() && st.settle_stress > 0; ++b) {
-          const BoundaryState bs = sim->boundary(b).state();
-          if (bs.target_stress > 0 && std::abs(bs.stress - bs.target_stress) > st.settle_stress * bs.target_stress)
-            stress_ok = false;
+      if (!entering) {
+        const double ts = sim->time() - t0;
+        const std::uint64_t ns = sim->step_count() - s0;
+        if (out_every > 0 ? sim->time() >= pr.next_out - 1e-12 * out_every : ns >= pr.next_out_step - s0) {
+          sim->bus.publish(OutputDue{*sim, "timeseries"});
+          if (out_every > 0) pr.next_out += out_every;
+          else pr.next_out_step += out_steps;
         }
-        if (ke_ok && ub_ok && stress_ok) { reason = "settled"; break; }
-      }
-      if (const int sig = g_signal.load()) {
-        reason = sig == SIGINT ? "interrupted (SIGINT)" : "terminated (SIGTERM)";
-        status = "interrupted";
-        exit_code = 130;
-        break;
-      }
-      if (ns % health_every == 0) {
-        if (auto bad = sim->check_health()) {
-          reason = "numerical blow-up";
-          status = "blowup";
-          message = bad->what;
-          exit_code = 3;
+        if (st.vtk_every > 0 && sim->time() >= pr.next_vtk - 1e-12 * st.vtk_every) {
+          if (vtk) sim->bus.publish(OutputDue{*sim, "vtk"});
+          sim->bus.publish(OutputDue{*sim, "gsd"});  // grading curves with the frames, VTK or not
+          pr.next_vtk += st.vtk_every;
+        }
+        if (voids_every > 0 && sim->time() >= pr.next_voids - 1e-12 * voids_every) {
+          sim->bus.publish(OutputDue{*sim, "voids"});
+          pr.next_voids += voids_every;
+        }
+        if (st.max_time > 0 && ts >= st.max_time * (1 - 1e-12)) { reason = "time limit"; break; }
+        if (st.max_steps > 0 && ns >= st.max_steps) { reason = "step limit"; break; }
+        if (st.stop_breakage_events > 0 &&
+            sim->breakage_totals().events - stage_breakage0.events >= st.stop_breakage_events) {
+          reason = "breakage events reached";
           break;
         }
+        if (st.stop_axial_strain > 0 && probe.measure_axial_strain(*sim) >= st.stop_axial_strain) {
+          reason = "axial strain reached";
+          break;
+        }
+        const bool settling = st.settle_ke > 0 || st.settle_unbalanced > 0 || st.settle_stress > 0;
+        if (settling && pr.grow_left == 0 && ts >= st.settle_after && ns % 100 == 0 && ns > 0) {
+          const bool ke_ok = st.settle_ke == 0 || sim->kinetic_energy() / sim->particles.size() < st.settle_ke;
+          const bool ub_ok = st.settle_unbalanced == 0 || sim->unbalanced_force_ratio() < st.settle_unbalanced;
+          bool stress_ok = true;
+          for (std::size_t b = 0; b < sim->boundary_count() && st.settle_stress > 0; ++b) {
+            const BoundaryState bs = sim->boundary(b).state();
+            if (bs.target_stress > 0 && std::abs(bs.stress - bs.target_stress) > st.settle_stress * bs.target_stress)
+              stress_ok = false;
+          }
+          if (ke_ok && ub_ok && stress_ok) { reason = "settled"; break; }
+        }
+        if (ns % health_every == 0) {
+          if (auto bad = sim->check_health()) {
+            reason = "numerical blow-up";
+            status = "blowup";
+            message = bad->what;
+            exit_code = 3;
+            break;
+          }
+        }
+        if (const int sig = g_signal.load(); sig && !stop_signal) stop_signal = sig;
+        if (stop_at_step > 0 && sim->step_count() >= stop_at_step && !stop_signal) stop_signal = SIGTERM;
+        const bool periodic = checkpoint_every > 0 &&
+                              std::chrono::duration<double>(Clock::now() - last_checkpoint).count() >= checkpoint_every;
+        if (stop_signal || periodic) {
+          // Only where a resume rebuilds the same neighbour list (Simulation::checkpointable),
+          // so that the run goes on exactly as it would have.
+          if (sim->checkpointable()) {
+            const std::string why = !stop_signal ? "periodic"
+                                    : stop_signal == SIGINT ? "interrupted (SIGINT)"
+                                                            : "terminated (SIGTERM)";
+            save_checkpoint(why, true);
+            last_checkpoint = Clock::now();
+            if (stop_signal) {
+              reason = why;
+              status = "interrupted";
+              exit_code = 130;
+              out.log(fmt::format("checkpoint written to {}", (dir / "checkpoint").string()), true);
+              break;
+            }
+          } else if (stop_signal && ++stop_waited >= 100) {
+            sim->request_rebuild();  // no rebuild came: make one (the run then differs in rounding from one never stopped)
+          }
+        }
       }
-      if (grow_left > 0) {
+      entering = false;
+      if (pr.grow_left > 0) {
         // Scale every radius by the same factor so that, after grow_left more
         // steps, the solid volume gives the target void ratio of the current specimen volume.
         const double vs = solid_volume(sim->particles);
-        const double want = probe.geometry(*sim).volume / (1 + grow_target);
-        const double f = std::pow(want / vs, 1.0 / (3.0 * grow_left));
+        const double want = probe.geometry(*sim).volume / (1 + pr.grow_target);
+        const double f = std::pow(want / vs, 1.0 / (3.0 * pr.grow_left));
         Particles& pp = sim->particles;
         for (std::size_t i = 0; i < pp.size(); ++i) {
           pp.radius[i] *= f;
           pp.update_mass(static_cast<Index>(i));
         }
-        if (--grow_left == 0) {
+        if (--pr.grow_left == 0) {
           stage_extra["void_ratio_grown"] = probe.void_ratio(*sim);
           // The grading achieved, by mass, at the sieve sizes the file asked for.
           const YAML::Node gen = spec.resolved["particles"]["generate"];
@@ -680,7 +1057,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       const auto now = Clock::now();
       if (!quiet && std::chrono::duration<double>(now - last_progress).count() >= progress_every) {
         last_progress = now;
-        const double el = std::chrono::duration<double>(now - stage_wall0).count();
+        const double el = std::chrono::duration<double>(now - stage_wall0).count() + pr.wall_before;
         double frac = 0;
         if (st.max_time > 0) frac = (sim->time() - t0) / st.max_time;
         if (st.max_steps > 0) frac = std::max(frac, double(sim->step_count() - s0) / st.max_steps);
@@ -702,7 +1079,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     if (vtk && (exit_code == 0 || exit_code == 130)) sim->bus.publish(OutputDue{*sim, "vtk"});
     if (exit_code == 0 || exit_code == 130) sim->bus.publish(OutputDue{*sim, "gsd"});
     if (voids_on && (exit_code == 0 || exit_code == 130)) sim->bus.publish(OutputDue{*sim, "voids"});
-    const double stage_wall = std::chrono::duration<double>(Clock::now() - stage_wall0).count();
+    const double stage_wall = pr.wall_before + std::chrono::duration<double>(Clock::now() - stage_wall0).count();
     sim->bus.publish(StageEnd{*sim, si, st.name, reason});
     out.log(fmt::format("stage {} '{}' ends: {} at t = {:.6g} s after {} steps ({:.1f} s wall)", si + 1, st.name,
                         reason, sim->time(), sim->step_count() - s0, stage_wall),
@@ -737,15 +1114,17 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       if (!stage_rows.empty()) summarise_shear(stage_rows, stage_extra);
       stages.back()["specimen"] = stage_extra;
     }
+    if (exit_code == 3) {
+      // For diagnosis only: not where a resume could rebuild the same neighbour list, and it would blow up again.
+      save_checkpoint("blowup", false);
+      out.log(fmt::format("checkpoint written to {}", (dir / "checkpoint").string()), true);
+    }
   }
 
-  const double wall = std::chrono::duration<double>(Clock::now() - wall0).count();
+  const double wall = wall_before + std::chrono::duration<double>(Clock::now() - wall0).count();
   if (exit_code == 0) {
     io::write_packing(dir / "packing.csv", sim->particles,
                       {{"run", spec.name}, {"time", fmt::format("{:.17g}", sim->time())}});
-  } else {
-    out.checkpoint(*sim, "checkpoint", status);
-    out.log(fmt::format("checkpoint written to {}", (dir / "checkpoint").string()), true);
   }
   sim->bus.publish(RunEnd{*sim, status});
   nlohmann::json summary = {

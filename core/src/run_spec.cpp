@@ -206,8 +206,11 @@ const std::vector<ParamSpec>& output_spec() {
         integer("health_every", "100", "steps between checks for NaN, escaped particles and absurd overlaps"),
         quantity("max_overlap", "", "0.5", "overlap, as a fraction of the smaller radius, that stops the run"),
         node("voids", false, "void fields with OpenVDB (level set, porosity, pore distance): {every, voxel, cell, ...}"),
+        quantity("checkpoint_every", "s", "0",
+                 "wall-clock seconds between checkpoints a run can be resumed from (frmdem run --resume); 0: only "
+                 "on Ctrl-C or SIGTERM"),
     };
-    v[3].min = 0; v[4].min = 1; v[5].min = 0.01; v[5].max = 1;
+    v[3].min = 0; v[4].min = 1; v[5].min = 0.01; v[5].max = 1; v[7].min = 0;
     return v;
   }();
   return s;

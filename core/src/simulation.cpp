@@ -126,6 +126,7 @@ void Simulation::ensure_neighbors() {
   if (neighbors.skin() != settings_.skin) neighbors.set_skin(settings_.skin);
   if (!dirty_ && !neighbors.needs_rebuild(particles)) return;
   neighbors.build(particles);
+  built_at_step_ = step_;
   if (settings_.sort_every > 0 && ++rebuilds_since_sort_ >= static_cast<std::uint64_t>(settings_.sort_every)) {
     rebuilds_since_sort_ = 0;
     permute_for_locality();

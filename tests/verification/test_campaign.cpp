@@ -164,7 +164,7 @@ TEST(Campaign, BadFilesAreErrorsAtTheirLine) {
 
 // Ctrl-C to the campaign's process group: the running run checkpoints and
 // exits with 130, no further run starts, the campaign exits with 3; run again,
-// it completes everything.
+// it resumes the interrupted run from its checkpoint and completes everything.
 TEST(Campaign, InterruptStopsStartingRunsAndResumes) {
   const fs::path dir = fs::temp_directory_path() / ("frmdem_campaign_int_" + std::to_string(getpid()));
   fs::remove_all(dir);
@@ -188,5 +188,8 @@ TEST(Campaign, InterruptStopsStartingRunsAndResumes) {
   ASSERT_EQ(run(camp, dir / "log2"), 0) << slurp(dir / "log2");
   for (const char* l : {"none_100kPa", "dfm_100kPa", "none_200kPa", "dfm_200kPa"})
     EXPECT_EQ(nlohmann::json::parse(std::ifstream(runs / l / "summary.json"))["status"], "completed") << l;
+  // The interrupted run went on from its checkpoint instead of starting over.
+  const std::string log = slurp(runs / "none_100kPa" / "log.txt");
+  EXPECT_NE(log.find("resumed from checkpoint at step"), std::string::npos) << log;
   fs::remove_all(dir);
 }

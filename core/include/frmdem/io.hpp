@@ -176,6 +176,9 @@ class PvdSeries {
   // Adds a dataset; an absolute file path is stored relative to the .pvd's folder.
   void add(double time, const std::filesystem::path& file, int part = 0);
 
+  // Keeps the first n entries (a resumed run drops the frames written after
+  // its checkpoint); FileError if there are fewer.
+  void keep_first(std::size_t n);
   const std::vector<Entry>& entries() const { return entries_; }
   const std::filesystem::path& path() const { return path_; }
 

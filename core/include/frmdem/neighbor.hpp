@@ -36,6 +36,16 @@ class NeighborList {
 
   std::size_t size() const { return pi.size(); }
 
+  // Restart: a build of p with no history carried from this list, then the
+  // springs of the touching pairs put back by ids (touching = 1). The build
+  // count is set to `builds`. Throws std::runtime_error for a pair the new
+  // list lacks (the pairs do not belong to these particles).
+  struct SavedPair {
+    Id i, j;  // i owned the pair (its shear is oriented from i to j)
+    Vec3 shear;
+  };
+  void restore(const Particles& p, std::span<const SavedPair> pairs, std::uint64_t builds);
+
   // --- local updates between builds (breakage) ------------------------------
   // The particles at `which` were put into an existing slot (Particles::replace)
   // or appended, in index order, since the last build. Records their reference

@@ -18,6 +18,7 @@ struct RunOptions {
   std::filesystem::path out_dir;  // empty: runs/<yaml stem>
   int threads = 0;                // > 0 overrides the file
   bool quiet = false;             // no progress lines on stdout
+  bool resume = false;            // continue from <out_dir>/checkpoint/
 };
 
 struct StageSpec {
@@ -87,8 +88,14 @@ RunSpec load_run_spec(const std::filesystem::path& file, PluginRegistry& registr
 std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry& registry);
 
 // Runs a validated spec; writes the run folder. Returns the process exit code
-// (0 done, 3 numerical blow-up, 130 interrupted).
+// (0 done, 3 numerical blow-up, 130 interrupted). With options.resume it
+// continues from the folder's checkpoint/ (made with the same configuration)
+// and gives the same result as a run never stopped.
 int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions& options);
+
+// The folder holds a checkpoint a run can resume from (written at an
+// interrupt or periodically, not at a blow-up).
+bool resumable_checkpoint(const std::filesystem::path& run_folder);
 
 // Search path for a run file: its plugin_path entries, then the defaults.
 std::vector<std::filesystem::path> plugin_search_path(const std::filesystem::path& file);

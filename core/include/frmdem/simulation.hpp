@@ -1,6 +1,7 @@
 // The DEM kernel: particles, neighbour list, boundaries, contact law and a
 // velocity Verlet integrator. Knows nothing of YAML, stages or files.
 #pragma once
+#include <frmdem/checkpoint.hpp>
 #include <frmdem/contact.hpp>
 #include <frmdem/events.hpp>
 #include <frmdem/neighbor.hpp>
@@ -170,6 +171,26 @@ class Simulation {
   const std::vector<double>& max_normal_force() const { return max_fn_; }
   const std::vector<Mat3>& particle_stress() const { return stress_; }
 
+  // --- restart -----------------------------------------------------------------
+  // True when the state can be saved and continued bit for bit: the neighbour
+  // list was built in this step's force pass from the present positions (no
+  // breakage event or removal since), so a fresh build of the restored
+  // particles gives the same pairs in the same order.
+  bool checkpointable() const {
+    return initialised_ && built_at_step_ == step_ && events_.empty() && engulfed_.empty() &&
+           neighbors.built_pairs() == neighbors.size();
+  }
+  // Rebuild the neighbour list in the next step even if the skin does not ask.
+  void request_rebuild() { dirty_ = true; }
+  // The kernel's state: particles (every array), time, step, time step,
+  // neighbour builds, the springs of touching pairs by ids, the wall
+  // histories and the breakage totals. Boundaries and the criterion save
+  // their own state (Boundary::save, Criterion::save).
+  void save_state(ckpt::Writer& w) const;
+  // After init() of the same run: replaces the state by a saved one and
+  // rebuilds the neighbour list from it. The next step() continues exactly.
+  void load_state(ckpt::Reader& r);
+
   // Temporarily changes the particle friction (generation at reduced friction).
   void set_friction(double mu);
   void set_local_damping(double alpha) { settings_.material.local_damping = alpha; }
@@ -220,6 +241,7 @@ class Simulation {
   bool initialised_ = false;
   bool record_pair_forces_ = false, pair_forces_valid_ = false;
   std::uint64_t rebuilds_since_sort_ = 0;
+  std::uint64_t built_at_step_ = UINT64_MAX;  // step of the last neighbour build
   // Per-pair results (threaded path) and magnitudes (both paths).
   std::vector<Vec3> pair_f_, pair_ti_, pair_tj_;
   std::vector<double> pair_fn_, pair_ft_;

@@ -53,6 +53,9 @@ class SpecimenProbe {
 
   double d50() const { return d50_; }
   double reference_height() const { return h0_; }
+  double reference_volume() const { return v0_; }
+  // Restart: the reference of a stage begun before the checkpoint.
+  void set_reference_values(double h0, double v0, double d50) { h0_ = h0, v0_ = v0, d50_ = d50; }
 
  private:
   SpecimenSpec spec_;

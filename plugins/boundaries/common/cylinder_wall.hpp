@@ -109,6 +109,25 @@ class CylinderWall : public Boundary {
 
   double friction() const override { return friction_; }
 
+  // Restart: the geometry and the reactions of the last force pass (what the next advance reads).
+  YAML::Node save() const override {
+    YAML::Node n;
+    n["radius"] = radius_;
+    n["radial_velocity"] = radial_speed_;
+    n["force"] = std::vector<double>{force_.x(), force_.y(), force_.z()};
+    n["radial_force"] = radial_force_;
+    n["contacts"] = contacts_;
+    return n;
+  }
+  void load(const YAML::Node& n) override {
+    radius_ = n["radius"].as<double>();
+    radial_speed_ = n["radial_velocity"].as<double>();
+    const auto f = n["force"].as<std::vector<double>>();
+    force_ = Vec3(f.at(0), f.at(1), f.at(2));
+    radial_force_ = n["radial_force"].as<double>();
+    contacts_ = n["contacts"].as<std::size_t>();
+  }
+
   void mesh(SurfaceMesh& out) const override {
     const double h = height() > 0 ? height() : 4 * radius_;
     const int seg = 48;

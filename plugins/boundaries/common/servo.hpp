@@ -75,6 +75,9 @@ class Servo {
   }
 
   double target() const { return target_; }
+  // The integral term, for a restart (the rest comes from the stage settings).
+  double memory() const { return memory_; }
+  void set_memory(double m) { memory_ = m; }
 
   // Speed for a stress error (signed so that a positive speed raises the stress).
   double speed(double error, double area, double stiffness, double dt) {

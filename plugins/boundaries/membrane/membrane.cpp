@@ -332,6 +332,11 @@ class Membrane final : public Boundary {
     n["contact_forces"] = flat(fc_);
     n["fractions"] = frac_;
     n["pressure"] = std::vector<double>{p_applied_, p_from_, p_target_, ramp_, ramp_t_};
+    // The reactions of the last force pass, which the next advance reads.
+    n["contact_stiffness"] = kc_;
+    n["force"] = std::vector<double>{force_.x(), force_.y(), force_.z()};
+    n["radial_force"] = radial_force_;
+    n["contacts"] = contacts_;
     return n;
   }
 
@@ -349,6 +354,12 @@ class Membrane final : public Boundary {
     frac_ = n["fractions"].as<std::vector<double>>();
     const auto pr = n["pressure"].as<std::vector<double>>();
     p_applied_ = pr[0], p_from_ = pr[1], p_target_ = pr[2], ramp_ = pr[3], ramp_t_ = pr[4];
+    kc_ = n["contact_stiffness"].as<std::vector<double>>();
+    if (kc_.size() != x_.size()) throw std::runtime_error("membrane: saved contact stiffness has a different node count");
+    const auto f = n["force"].as<std::vector<double>>();
+    force_ = Vec3(f.at(0), f.at(1), f.at(2));
+    radial_force_ = n["radial_force"].as<double>();
+    contacts_ = n["contacts"].as<std::size_t>();
     zb_ = x_.front().z();
     zt_ = x_.back().z();
     build_reference();

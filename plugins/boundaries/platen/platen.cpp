@@ -129,19 +129,34 @@ class Platen final : public Boundary {
     out.triangles.push_back({base, base + 2, base + 3});
   }
 
+  // Restart: position, motion and the reactions of the last force pass (what the next advance reads).
   YAML::Node save() const override {
     YAML::Node n;
     n["point"] = std::vector<double>{point_.x(), point_.y(), point_.z()};
     n["start"] = std::vector<double>{start_.x(), start_.y(), start_.z()};
     n["velocity"] = velocity_n_;
+    n["mode"] = mode_;
+    n["speed"] = speed_;
+    n["force"] = std::vector<double>{force_.x(), force_.y(), force_.z()};
+    n["contacts"] = contacts_;
+    n["stiffness"] = stiffness_;
+    n["servo_memory"] = servo_.memory();
     return n;
   }
   void load(const YAML::Node& n) override {
-    auto p = n["point"].as<std::vector<double>>();
-    auto s = n["start"].as<std::vector<double>>();
-    point_ = Vec3(p[0], p[1], p[2]);
-    start_ = Vec3(s[0], s[1], s[2]);
+    auto vec = [&n](const char* key) {
+      const auto v = n[key].as<std::vector<double>>();
+      return Vec3(v.at(0), v.at(1), v.at(2));
+    };
+    point_ = vec("point");
+    start_ = vec("start");
     velocity_n_ = n["velocity"].as<double>();
+    mode_ = n["mode"].as<std::string>();
+    speed_ = n["speed"].as<double>();
+    force_ = vec("force");
+    contacts_ = n["contacts"].as<std::size_t>();
+    stiffness_ = n["stiffness"].as<double>();
+    servo_.set_memory(n["servo_memory"].as<double>());
   }
 
  private:

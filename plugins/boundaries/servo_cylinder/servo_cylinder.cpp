@@ -41,14 +41,17 @@ class ServoCylinder final : public boundaries::CylinderWall {
   }
 
   YAML::Node save() const override {
-    YAML::Node n;
-    n["radius"] = radius_;
-    n["radial_velocity"] = radial_speed_;
+    YAML::Node n = CylinderWall::save();
+    n["mode"] = mode_;
+    n["stiffness"] = stiffness_;
+    n["servo_memory"] = servo_.memory();
     return n;
   }
   void load(const YAML::Node& n) override {
-    radius_ = n["radius"].as<double>();
-    radial_speed_ = n["radial_velocity"].as<double>();
+    CylinderWall::load(n);
+    mode_ = n["mode"].as<std::string>();
+    stiffness_ = n["stiffness"].as<double>();
+    servo_.set_memory(n["servo_memory"].as<double>());
   }
 
  private:

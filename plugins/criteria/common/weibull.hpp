@@ -106,6 +106,17 @@ class WeibullStrength {
   double sigma_0() const { return sigma0_; }
   double modulus() const { return m_; }
   double d_lim() const { return d_lim_; }
+  // The limit taken at the first assignment, for a restart.
+  YAML::Node save() const {
+    YAML::Node n;
+    n["d_lim"] = d_lim_;
+    n["d_lim_fixed"] = d_lim_fixed_;
+    return n;
+  }
+  void load(const YAML::Node& n) {
+    d_lim_ = n["d_lim"].as<double>();
+    d_lim_fixed_ = n["d_lim_fixed"].as<bool>();
+  }
 
  private:
   double sigma0_, d0_, m_;
@@ -138,6 +149,8 @@ class StressCriterion : public Criterion {
   void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) override {
     weibull_.assign(p, which, seed);
   }
+  YAML::Node save() const override { return weibull_.save(); }
+  void load(const YAML::Node& n) override { weibull_.load(n); }
 
   void select(const BreakageView& view, std::vector<FailingParticle>& out) override {
     const Particles& p = view.particles;

@@ -37,6 +37,10 @@ class Criterion {
   virtual void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) = 0;
   // Appends the particles that fail now; never those flagged kFlagUnbreakable.
   virtual void select(const BreakageView& view, std::vector<FailingParticle>& out) = 0;
+  // Restart support: state fixed during the run (e.g. a comminution limit
+  // taken from the first particles given a strength), to continue exactly.
+  virtual YAML::Node save() const { return {}; }
+  virtual void load(const YAML::Node& n) { (void)n; }
 };
 
 }  // namespace frmdem
