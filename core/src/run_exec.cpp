@@ -704,6 +704,8 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     YAML::Emitter em;
     em << resolved;
     io::write_file_atomic(dir / "config.resolved.yaml", std::string(em.c_str()) + "\n");
+    // An earlier run's checkpoint would not match the files this run rewrites.
+    fs::remove_all(dir / "checkpoint");
   }
   FrameExtras extras;
   extras.force_chains = spec.force_chains;
@@ -1125,6 +1127,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   if (exit_code == 0) {
     io::write_packing(dir / "packing.csv", sim->particles,
                       {{"run", spec.name}, {"time", fmt::format("{:.17g}", sim->time())}});
+    fs::remove_all(dir / "checkpoint");  // done: nothing to resume
   }
   sim->bus.publish(RunEnd{*sim, status});
   nlohmann::json summary = {

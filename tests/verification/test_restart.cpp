@@ -187,7 +187,7 @@ TEST(Restart, RefusesAChangedRunFileAMissingOrACorruptCheckpoint) {
   EXPECT_NE(r.out.find("the run file's configuration differs from the one the checkpoint was made with"),
             std::string::npos)
       << r.out;
-  EXPECT_NE(r.out.find("friction: 0.57"), std::string::npos) << "the differing line is shown: " << r.out;
+  EXPECT_NE(r.out.find("run file '  friction: 0.5'"), std::string::npos) << "the differing line is shown: " << r.out;
   std::ofstream(d.path / "t.yaml") << text;
 
   const std::string kernel = slurp(ck / "kernel.bin");
