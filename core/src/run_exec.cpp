@@ -340,7 +340,8 @@ class RunFolder {
     }
     nlohmann::json files = nlohmann::json::object();
     files["log.txt"] = fs::file_size(dir_ / "log.txt");
-    for (const io::CsvWriter* w : {csv_.get(), events_.get(), gsd_index_.get(), gsd_generations_.get(), voids_csv_.get()})
+    for (const io::CsvWriter* w :
+         {csv_.get(), events_.get(), gsd_index_.get(), gsd_generations_.get(), voids_csv_.get()})
       if (w) files[fs::relative(w->path(), dir_).generic_string()] = fs::file_size(w->path());
     j["files"] = files;
     nlohmann::json pvd = nlohmann::json::object();
@@ -508,7 +509,8 @@ void write_checkpoint(const fs::path& dir, const Simulation& sim, const std::str
   st["step"] = sim.step_count();
   st["reason"] = why;
   st["resumable"] = resumable;
-  for (std::size_t k = 0; k < sim.boundary_count(); ++k) st["boundaries"][sim.boundary_name(k)] = sim.boundary(k).save();
+  for (std::size_t k = 0; k < sim.boundary_count(); ++k)
+    st["boundaries"][sim.boundary_name(k)] = sim.boundary(k).save();
   if (sim.breakage_configured()) st["criterion"] = sim.breakage().criterion->save();
   YAML::Emitter em;
   em << st;
@@ -716,7 +718,17 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   const bool voids_on = spec.output.given("voids");  // nothing is computed unless asked for
   const double voids_every = voids_on ? spec.voids.quantity("every") : 0;
   if (voids_on) out.enable_voids(voids_setup(spec), ck.has_value());
-  if (ck) out.load(ck->run["folder"]);
+  // A checkpoint that reads as JSON and YAML but lacks what it should: named as corrupt.
+  auto corrupt = [&](const std::string& file, const std::exception& e) {
+    return io::FileError(ck->dir / file, 0, std::string("corrupt checkpoint file: ") + e.what());
+  };
+  if (ck) {
+    try {
+      out.load(ck->run["folder"]);
+    } catch (const nlohmann::json::exception& e) {
+      throw corrupt("run.json", e);
+    }
+  }
   SpecimenProbe probe(spec.specimen);
   if (spec.specimen.given) {
     sim->record_pair_forces(true);  // the Love-Weber stress of every row needs them
@@ -787,9 +799,10 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   const double wall_before = loop ? loop->at("wall_seconds").get<double>() : 0.0;
   double particle_steps = loop ? loop->at("particle_steps").get<double>() : 0.0;
   if (!ck) {
-    const std::string dt_how = spec.kernel.dt_fixed > 0 ? std::string("fixed")
-                                                       : fmt::format("Rayleigh x {} at r_min = {:.4g} m",
-                                                                     spec.kernel.dt_safety, sim->particles.min_radius());
+    const std::string dt_how = spec.kernel.dt_fixed > 0
+                                   ? std::string("fixed")
+                                   : fmt::format("Rayleigh x {} at r_min = {:.4g} m", spec.kernel.dt_safety,
+                                                 sim->particles.min_radius());
     out.log(fmt::format("time step {:.4g} s ({}), skin {:.4g} m, {} neighbour levels", sim->dt(), dt_how,
                         sim->settings().skin, sim->neighbors.levels()),
             !quiet);
@@ -837,28 +850,35 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       sim->boundary(ti).control(config::validate(c, info.controls, spec.file.string(), st.name + " (shear)"));
     };
     if (resumed) {
-      const auto& lp = *loop;
-      stage_extra = lp.at("stage_extra");
-      for (const auto& r : lp.at("stage_rows")) stage_rows.push_back(row_from_bits(r));
-      if (lp.at("shear").get<bool>()) shear_log = &stage_rows;
-      const auto& ref = lp.at("probe");
-      probe.set_reference_values(ref.at(0).get<double>(), ref.at(1).get<double>(), ref.at(2).get<double>());
-      if (stage_extra.contains("platen_velocity")) drive_top(stage_extra["platen_velocity"].get<double>());
-      const auto& p = lp.at("progress");
-      pr.t0 = p.at(0).get<double>();
-      pr.s0 = p.at(1).get<std::uint64_t>();
-      pr.grow_left = p.at(2).get<std::uint64_t>();
-      pr.grow_target = p.at(3).get<double>();
-      pr.next_out = p.at(4).get<double>();
-      pr.next_vtk = p.at(5).get<double>();
-      pr.next_voids = p.at(6).get<double>();
-      pr.next_out_step = p.at(7).get<std::uint64_t>();
-      pr.breakage0 = totals_from(p.at(8));
-      pr.wall_before = p.at(9).get<double>();
-      // After the stage settings, which the saved states override.
-      const YAML::Node& bs = ck->state["boundaries"];
-      for (std::size_t k = 0; k < sim->boundary_count(); ++k) sim->boundary(k).load(bs[sim->boundary_name(k)]);
-      if (sim->breakage_configured() && ck->state["criterion"]) sim->breakage().criterion->load(ck->state["criterion"]);
+      try {
+        const auto& lp = *loop;
+        stage_extra = lp.at("stage_extra");
+        for (const auto& r : lp.at("stage_rows")) stage_rows.push_back(row_from_bits(r));
+        if (lp.at("shear").get<bool>()) shear_log = &stage_rows;
+        const auto& ref = lp.at("probe");
+        probe.set_reference_values(ref.at(0).get<double>(), ref.at(1).get<double>(), ref.at(2).get<double>());
+        if (stage_extra.contains("platen_velocity")) drive_top(stage_extra["platen_velocity"].get<double>());
+        const auto& p = lp.at("progress");
+        pr.t0 = p.at(0).get<double>();
+        pr.s0 = p.at(1).get<std::uint64_t>();
+        pr.grow_left = p.at(2).get<std::uint64_t>();
+        pr.grow_target = p.at(3).get<double>();
+        pr.next_out = p.at(4).get<double>();
+        pr.next_vtk = p.at(5).get<double>();
+        pr.next_voids = p.at(6).get<double>();
+        pr.next_out_step = p.at(7).get<std::uint64_t>();
+        pr.breakage0 = totals_from(p.at(8));
+        pr.wall_before = p.at(9).get<double>();
+        // After the stage settings, which the saved states override.
+        const YAML::Node& bs = ck->state["boundaries"];
+        for (std::size_t k = 0; k < sim->boundary_count(); ++k) sim->boundary(k).load(bs[sim->boundary_name(k)]);
+        if (sim->breakage_configured() && ck->state["criterion"])
+          sim->breakage().criterion->load(ck->state["criterion"]);
+      } catch (const nlohmann::json::exception& e) {
+        throw corrupt("run.json", e);
+      } catch (const YAML::Exception& e) {
+        throw corrupt("state.yaml", e);
+      }
     } else if (spec.specimen.given) {
       probe.set_reference(*sim);
       stage_extra["void_ratio_start"] = probe.void_ratio(*sim);
@@ -1015,7 +1035,8 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
               break;
             }
           } else if (stop_signal && ++stop_waited >= 100) {
-            sim->request_rebuild();  // no rebuild came: make one (the run then differs in rounding from one never stopped)
+            // No rebuild came: make one (the run then differs in rounding from one never stopped).
+            sim->request_rebuild();
           }
         }
       }

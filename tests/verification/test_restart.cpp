@@ -87,7 +87,8 @@ TEST(Restart, ResumedRunEqualsTheRunNeverStopped) {
   ASSERT_EQ(r.code, 0) << r.out;
   const auto whole = nlohmann::json::parse(slurp(d.path / "whole" / "summary.json"));
   ASSERT_EQ(whole["stages"].size(), 3u);
-  const std::uint64_t shear0 = whole["stages"][0]["steps"].get<std::uint64_t>() + whole["stages"][1]["steps"].get<std::uint64_t>();
+  const std::uint64_t shear0 =
+      whole["stages"][0]["steps"].get<std::uint64_t>() + whole["stages"][1]["steps"].get<std::uint64_t>();
   const std::uint64_t stop = shear0 + whole["stages"][2]["steps"].get<std::uint64_t>() / 2;
   ASSERT_GT(whole["breakage"]["events"].get<int>(), 0) << "nothing broke: the test would show nothing";
 
@@ -154,7 +155,8 @@ TEST(Restart, PeriodicCheckpointsDoNotChangeTheRun) {
   std::string base = scene();
   base = base.substr(0, base.find("  - name: consolidate")) + "output: {vtk: false}\n";
   std::ofstream(d.path / "a.yaml") << base;
-  std::ofstream(d.path / "b.yaml") << replaced(base, "output: {vtk: false}", "output: {vtk: false, checkpoint_every: 0.2 s}");
+  std::ofstream(d.path / "b.yaml") << replaced(base, "output: {vtk: false}",
+                                               "output: {vtk: false, checkpoint_every: 0.2 s}");
   auto r = run_cli("run a.yaml --out a --quiet", d.path);
   ASSERT_EQ(r.code, 0) << r.out;
   r = run_cli("run b.yaml --out b --quiet", d.path);
