@@ -212,9 +212,9 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
                                          em.c_str());
     const bool same = fs::exists(j.file) && read_text(j.file) == text;
     if (!same) io::write_file_atomic(j.file, text);
-    load_run_spec(j.file, registry);
+    const RunSpec rs = load_run_spec(j.file, registry);
     j.skip = same && completed(j.folder);
-    j.resume = same && !j.skip && resumable_checkpoint(j.folder);
+    j.resume = same && !j.skip && resumable_checkpoint(j.folder, rs);
     jobs.push_back(std::move(j));
   }
   if (options.dry_run) {

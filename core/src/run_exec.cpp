@@ -657,10 +657,10 @@ struct StageProgress {
 
 }  // namespace
 
-bool resumable_checkpoint(const fs::path& run_folder) {
+bool resumable_checkpoint(const fs::path& run_folder, const RunSpec& spec) {
   try {
-    const YAML::Node st = YAML::LoadFile((run_folder / "checkpoint" / "state.yaml").string());
-    return st["resumable"] && st["resumable"].as<bool>();
+    read_checkpoint(run_folder, checkpoint_config(spec));
+    return true;
   } catch (const std::exception&) {
     return false;
   }

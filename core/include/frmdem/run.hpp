@@ -93,9 +93,9 @@ std::unique_ptr<Simulation> build_simulation(const RunSpec& spec, PluginRegistry
 // and gives the same result as a run never stopped.
 int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions& options);
 
-// The folder holds a checkpoint a run can resume from (written at an
-// interrupt or periodically, not at a blow-up).
-bool resumable_checkpoint(const std::filesystem::path& run_folder);
+// The folder holds a checkpoint this spec can resume from: written at an
+// interrupt or periodically (not at a blow-up), with the same configuration.
+bool resumable_checkpoint(const std::filesystem::path& run_folder, const RunSpec& spec);
 
 // Search path for a run file: its plugin_path entries, then the defaults.
 std::vector<std::filesystem::path> plugin_search_path(const std::filesystem::path& file);
