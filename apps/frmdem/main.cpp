@@ -73,6 +73,10 @@ int main(int argc, char** argv) {
   run->add_flag("--quiet", quiet, "no progress lines");
   bool resume = false;
   run->add_flag("--resume", resume, "continue from the run folder's checkpoint/ (the run file must be unchanged)");
+  double checkpoint_every = -1;
+  run->add_option("--checkpoint-every", checkpoint_every,
+                  "write a checkpoint every this many wall-clock seconds (overrides output.checkpoint_every; 0: none)")
+      ->check(CLI::NonNegativeNumber);
 
   std::string check_file;
   auto* check = app.add_subcommand("check", "validate a YAML run file without running it");
@@ -84,6 +88,11 @@ int main(int argc, char** argv) {
   campaign->add_option("file", campaign_file, "campaign file (YAML)")->required()->check(CLI::ExistingFile);
   campaign->add_option("--out", campaign_out, "campaign folder (default: runs/<file name without extension>)");
   campaign->add_option("--jobs", jobs, "runs at once (default: cores / threads per run)");
+  double campaign_checkpoint = 600;
+  campaign->add_option("--checkpoint-every", campaign_checkpoint,
+                       "wall-clock seconds between each run's checkpoints, so an interrupted run resumes (0: none)")
+      ->default_val(600)
+      ->check(CLI::NonNegativeNumber);
   bool dry_run = false;
   campaign->add_flag("--quiet", quiet, "no progress lines");
   campaign->add_flag("--dry-run", dry_run, "write and validate the run files, run nothing");
@@ -119,6 +128,7 @@ int main(int argc, char** argv) {
       opt.threads = threads;
       opt.quiet = quiet;
       opt.resume = resume;
+      opt.checkpoint_every = checkpoint_every;
       return execute_run(spec, reg, opt);
     }
     if (*check) {
@@ -137,6 +147,7 @@ int main(int argc, char** argv) {
       CampaignOptions opt;
       opt.out_dir = campaign_out;
       opt.jobs = jobs;
+      opt.checkpoint_every = campaign_checkpoint;
       opt.quiet = quiet;
       opt.dry_run = dry_run;
       opt.frmdem_exe = fs::read_symlink("/proc/self/exe");  // each run is this same binary

@@ -473,6 +473,9 @@ class RunFolder {
 std::string checkpoint_config(const RunSpec& spec) {
   YAML::Node r = YAML::Clone(spec.resolved);
   r.remove("threads");
+  // How often checkpoints are written never changes the run (they are taken
+  // at steps a fresh neighbour build reproduces), so it may change on resume.
+  if (r["output"] && r["output"].IsMap()) r["output"].remove("checkpoint_every");
   r["frmdem_version"] = FRMDEM_VERSION;
   YAML::Emitter em;
   em << r;
@@ -676,7 +679,8 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
   const fs::path dir = options.out_dir.empty() ? fs::path("runs") / spec.file.stem() : options.out_dir;
   const bool vtk = spec.output.boolean("vtk");
   const double progress_every = spec.output.quantity("progress_every");
-  const double checkpoint_every = spec.output.quantity("checkpoint_every");
+  const double checkpoint_every =
+      options.checkpoint_every >= 0 ? options.checkpoint_every : spec.output.quantity("checkpoint_every");
   const auto health_every = static_cast<std::uint64_t>(spec.output.integer("health_every"));
   const std::string config_text = checkpoint_config(spec);
 

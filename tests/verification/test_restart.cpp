@@ -167,6 +167,18 @@ TEST(Restart, PeriodicCheckpointsDoNotChangeTheRun) {
   EXPECT_GE(written, 1) << log;
   EXPECT_TRUE(slurp(d.path / "a" / "timeseries.csv") == slurp(d.path / "b" / "timeseries.csv"));
   EXPECT_TRUE(slurp(d.path / "a" / "packing.csv") == slurp(d.path / "b" / "packing.csv"));
+  // The command line's cadence (what a campaign passes) does the same.
+  r = run_cli("run a.yaml --out c --quiet --checkpoint-every 0.2", d.path);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(slurp(d.path / "c" / "log.txt").find("(periodic)"), std::string::npos);
+  EXPECT_TRUE(slurp(d.path / "a" / "timeseries.csv") == slurp(d.path / "c" / "timeseries.csv"));
+  // The cadence is no part of the configuration a resume checks: stopped with
+  // one, resumed with another, the run still equals the one never stopped.
+  r = stopped_at(1500, "run b.yaml --out s --quiet", d.path);
+  ASSERT_EQ(r.code, 130) << r.out;
+  r = run_cli("run a.yaml --out s --quiet --resume", d.path);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(slurp(d.path / "a" / "timeseries.csv") == slurp(d.path / "s" / "timeseries.csv"));
   std::printf("[ measured ] %d periodic checkpoints, timeseries unchanged\n", written);
 }
 

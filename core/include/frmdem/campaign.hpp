@@ -50,6 +50,7 @@ struct CampaignOptions {
   std::filesystem::path frmdem_exe;  // the binary that runs each run
   bool quiet = false;
   bool dry_run = false;  // write and validate the run files, run nothing
+  double checkpoint_every = 600;  // wall seconds between each run's checkpoints (0: none), so a kill loses little
 };
 
 // Writes every run file (and validates it), runs those not already completed

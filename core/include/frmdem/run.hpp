@@ -19,6 +19,7 @@ struct RunOptions {
   int threads = 0;                // > 0 overrides the file
   bool quiet = false;             // no progress lines on stdout
   bool resume = false;            // continue from <out_dir>/checkpoint/
+  double checkpoint_every = -1;   // wall seconds; >= 0 overrides output.checkpoint_every
 };
 
 struct StageSpec {
