@@ -810,6 +810,14 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     out.log(fmt::format("time step {:.4g} s ({}), skin {:.4g} m, {} neighbour levels", sim->dt(), dt_how,
                         sim->settings().skin, sim->neighbors.levels()),
             !quiet);
+    // Deep overlaps in a packing release their energy in the first steps; say
+    // so before the guard stops the run, or when it will not.
+    const double ov = sim->max_overlap_ratio(), guard = sim->settings().max_overlap;
+    const bool deep = ov > 0.5 * guard;
+    out.log(fmt::format("{}largest overlap at the start: {:.3g} % of the smaller radius (output.max_overlap {:.3g} %){}",
+                        deep ? "warning: " : "", 100 * ov, 100 * guard,
+                        ov > guard ? ": the first health check stops the run" : ""),
+            !quiet || deep);
   }
   nlohmann::json stages = loop ? loop->at("stages") : nlohmann::json::array();
   std::string status = "completed", message;

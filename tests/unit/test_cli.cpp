@@ -3,6 +3,7 @@
 #include "../cli_support.hpp"
 
 #include <frmdem/io.hpp>
+#include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
 #include <gtest/gtest.h>
@@ -11,6 +12,8 @@
 #include <vtkXMLPolyDataReader.h>
 
 #include <array>
+#include <cmath>
+#include <sstream>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -259,4 +262,77 @@ TEST(Cli, MissingFileIsExitCode2) {
   const auto r = run_cli("check no_such_file.yaml", fs::temp_directory_path());
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("no_such_file.yaml"), std::string::npos) << r.out;
+}
+
+// A packing with deep initial overlaps: reported before the first step. Over
+// the guard, the first health check stops the run with a diagnosis and a
+// finite checkpoint; under it, the pair flies apart with no more kinetic
+// energy than the elastic energy it started with.
+TEST(Cli, DeepInitialOverlapsAreReportedAndNeverExplode) {
+  const fs::path d = scratch("overlaps");
+  auto scene = [&](double distance_mm, const char* stop) {
+    write(d / "pair.xyzr", fmt::format("0 0 0 1e-3\n{} 0 0 1e-3\n", distance_mm * 1e-3));
+    write(d / "pair.yaml", fmt::format(R"(name: pair
+material: {{density: 2790 kg/m^3, shear_modulus: 0.08 GPa, poisson_ratio: 0.3, friction: 0.57, restitution: 0.5}}
+gravity: [0, 0, 0]
+domain: {{lo: [-1, -1, -1], hi: [1, 1, 1]}}
+particles: {{from: pair.xyzr}}
+protocol:
+  - name: release
+    stop: {{{}}}
+    output: {{every: 0.01 ms}}
+)",
+                                       stop));
+  };
+  // 80 % of the radius, over the default guard of 50 %.
+  scene(1.2, "time: 1 ms");
+  auto r = run_cli("run pair.yaml --out deep --quiet", d);
+  EXPECT_EQ(r.code, 3) << r.out;
+  EXPECT_NE(r.out.find("warning: largest overlap at the start: 80 % of the smaller radius (output.max_overlap 50 %): "
+                       "the first health check stops the run"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("a contact overlaps by 80 %"), std::string::npos) << r.out;
+  const auto s = nlohmann::json::parse(std::ifstream(d / "deep" / "summary.json"));
+  EXPECT_EQ(s["status"], "blowup");
+  EXPECT_EQ(s["steps"], 0) << "stopped before the first step";
+  std::ifstream ck(d / "deep" / "checkpoint" / "packing.csv");
+  ASSERT_TRUE(ck.good());
+  for (std::string line; std::getline(ck, line);)
+    EXPECT_EQ(line.find("nan"), std::string::npos) << line;
+
+  // 30 %: under the guard, warned of, and released.
+  scene(1.7, "time: 0.5 ms");
+  r = run_cli("run pair.yaml --out released", d);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("warning: largest overlap at the start: 30 % of the smaller radius"), std::string::npos)
+      << r.out;
+  std::ifstream ts(d / "released" / "timeseries.csv");
+  std::string head, line;
+  std::getline(ts, head);
+  auto column = [&](const std::string& name) {
+    std::stringstream hs(head);
+    int k = 0;
+    for (std::string c; std::getline(hs, c, ','); ++k)
+      if (c == name) return k;
+    return -1;
+  };
+  const int ke = column("kinetic_energy"), el = column("elastic_energy"), ov = column("max_overlap_ratio");
+  ASSERT_GE(ke, 0);
+  double elastic0 = -1, ke_max = 0, last_overlap = 1;
+  while (std::getline(ts, line)) {
+    std::vector<double> v;
+    std::stringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) v.push_back(std::atof(c.c_str()));
+    if (elastic0 < 0) elastic0 = v[el];
+    ke_max = std::max(ke_max, v[ke]);
+    last_overlap = v[ov];
+  }
+  // Hertz: (8/15) E* sqrt(R*) delta^(5/2) with E* = G / (1 - nu) = 0.1143 GPa, R* = 0.5 mm, delta = 0.3 mm.
+  const double e_star = 0.08e9 / (1 - 0.3);
+  EXPECT_NEAR(elastic0, 8.0 / 15.0 * e_star * std::sqrt(0.5e-3) * std::pow(0.3e-3, 2.5), 1e-6 * elastic0);
+  EXPECT_GT(ke_max, 0.05 * elastic0) << "the pair must fly apart";
+  EXPECT_LE(ke_max, elastic0) << "the release may not create energy";
+  EXPECT_EQ(last_overlap, 0) << "the pair ends apart";
+  fs::remove_all(d);
 }
