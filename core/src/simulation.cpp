@@ -467,6 +467,27 @@ double Simulation::max_overlap_ratio() const {
   return worst;
 }
 
+double Simulation::max_contact_omega_dt() const {
+  double worst = 0;  // of omega^2
+  const auto& p = particles;
+  for (std::size_t k = 0; k < neighbors.size(); ++k) {
+    if (!neighbors.touching[k]) continue;
+    const Index i = neighbors.pi[k], j = neighbors.pj[k];
+    const double inv = p.inv_mass[i] + p.inv_mass[j];
+    const double delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
+    if (!(delta > 0) || inv == 0) continue;
+    const double r_star = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
+    worst = std::max(worst, 2 * law_.e_star * std::sqrt(r_star * delta) * inv);
+  }
+  for (const auto& b : boundaries_)
+    for (std::size_t k = 0; k < b.contacts.size(); ++k) {
+      const Index i = b.contacts.particle[k];
+      const double delta = b.contacts.overlap[k];
+      if (delta > 0) worst = std::max(worst, 2 * b.law.e_star * std::sqrt(p.radius[i] * delta) * p.inv_mass[i]);
+    }
+  return std::sqrt(worst) * dt_;
+}
+
 std::optional<Blowup> Simulation::check_health() const {
   const auto& p = particles;
   if (breakage_.max_particles > 0 && p.size() > breakage_.max_particles)
@@ -492,6 +513,16 @@ std::optional<Blowup> Simulation::check_health() const {
     return Blowup{fmt::format("a contact overlaps by {:.0f} % of the smaller radius: the time step ({:.3g} s) is "
                               "too large for the loading, or a boundary moves too fast",
                               100 * ov, dt_)};
+  // Before the step goes unstable (about 1.6): Rayleigh x 0.2 keeps omega dt
+  // under 0.7 up to overlaps of a whole radius, so 1 is never reached by a
+  // run at the default step, and a step at or above the limit stops here
+  // instead of running away between two checks.
+  const double wdt = max_contact_omega_dt();
+  if (wdt > kMaxContactOmegaDt)
+    return Blowup{fmt::format("the time step ({:.3g} s) is too large for the stiffest contact: omega dt = {:.3g}, "
+                              "above {} (the explicit step goes unstable near 1.6); use a smaller time_step.safety "
+                              "or fixed step",
+                              dt_, wdt, kMaxContactOmegaDt)};
   return std::nullopt;
 }
 

@@ -336,3 +336,69 @@ protocol:
   EXPECT_EQ(last_overlap, 0) << "the pair ends apart";
   fs::remove_all(d);
 }
+
+// A time step at and above the stable limit: 120 spheres falling onto a platen
+// with fixed steps of 1, 1.5, 2, 4 and 8 Rayleigh steps. Each run either
+// completes with the reference's result (safety 0.2) or stops with a
+// diagnosis, exit 3 and a checkpoint; never a completed run with wrong
+// numbers. Before the omega dt check, 2e-5 s (2 x) completed with 6.7 x the
+// reference's final kinetic energy and 18 % more gravitational energy.
+TEST(Cli, TimeStepAtAndAboveTheStableLimitStopsWithADiagnosis) {
+  const fs::path d = scratch("timestep");
+  std::string base = kSmallRun;
+  base.replace(base.find("count: 40"), 9, "count: 120");
+  base.replace(base.find("z_max: 12 mm"), 12, "z_max: 20 mm");
+  base.replace(base.find("stop: {time: 20 ms}"), 19, "stop: {time: 60 ms}");
+  struct Outcome {
+    int code;
+    std::string message;
+    double ke, gravity;
+  };
+  auto run = [&](const std::string& step, const std::string& name) {
+    std::string text = base;
+    text.replace(text.find("particles:"), 0, "time_step: " + step + "\n");
+    write(d / (name + ".yaml"), text);
+    const auto r = run_cli("run " + name + ".yaml --out " + name + " --quiet", d);
+    const auto s = nlohmann::json::parse(std::ifstream(d / name / "summary.json"));
+    std::ifstream ts(d / name / "timeseries.csv");
+    std::string head, line, last;
+    std::getline(ts, head);
+    while (std::getline(ts, line)) last = line;
+    std::vector<std::string> h, v;
+    for (std::stringstream hs(head); std::getline(hs, line, ',');) h.push_back(line);
+    for (std::stringstream ls(last); std::getline(ls, line, ',');) v.push_back(line);
+    auto at = [&](const char* c) { return std::atof(v[std::find(h.begin(), h.end(), c) - h.begin()].c_str()); };
+    return Outcome{r.code, s.value("message", ""), at("kinetic_energy"), at("gravity_energy")};
+  };
+  const Outcome ref = run("{safety: 0.2}", "ref");
+  ASSERT_EQ(ref.code, 0);
+  const std::string log = [&] {
+    std::ifstream in(d / "ref" / "log.txt");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  }();
+  const auto pos = log.find("time step ");
+  ASSERT_NE(pos, std::string::npos);
+  const double rayleigh = std::atof(log.c_str() + pos + 10) / 0.2;
+  int stopped = 0;
+  for (const double k : {1.0, 1.5, 2.0, 4.0, 8.0}) {
+    const Outcome o = run(fmt::format("{{fixed: {:.6g} s}}", k * rayleigh), fmt::format("x{}", k));
+    if (o.code == 0) {
+      // A settled pile differs by chaos between valid steps (measured +1.3 % at 1 x, -2.7 % at 1.5 x); the
+      // run that completed unstable was +18 %.
+      EXPECT_NEAR(o.gravity / ref.gravity, 1.0, 0.05) << k << " x Rayleigh completed with another result";
+      EXPECT_LT(o.ke, 2 * ref.ke + 1e-9) << k << " x Rayleigh completed with another result";
+    } else {
+      ++stopped;
+      EXPECT_EQ(o.code, 3) << k;
+      EXPECT_FALSE(o.message.empty()) << k;
+      EXPECT_TRUE(fs::exists(d / fmt::format("x{}", k) / "checkpoint" / "packing.csv")) << k;
+    }
+    std::printf("[ measured ] %g x Rayleigh (%.3g s): exit %d %s; final kinetic %.3e J (reference %.3e), gravity "
+                "%.4e J (reference %.4e)\n",
+                k, k * rayleigh, o.code, o.message.substr(0, 100).c_str(), o.ke, ref.ke, o.gravity, ref.gravity);
+  }
+  EXPECT_GE(stopped, 3) << "the steps from 1.5 x Rayleigh on must be caught, or the test shows nothing";
+  fs::remove_all(d);
+}

@@ -138,6 +138,11 @@ class Simulation {
   // Mean |net force| over free particles / mean |contact force| over contacts.
   double unbalanced_force_ratio() const;
   double max_overlap_ratio() const;   // largest overlap / smaller radius over pair contacts
+  // Largest omega dt over the touching contacts, omega = sqrt(k_n / m*) with
+  // the Hertz tangent stiffness k_n = 2 E* sqrt(R* delta): the explicit step
+  // is stable below about 1.6 for restitution 0.5.
+  double max_contact_omega_dt() const;
+  static constexpr double kMaxContactOmegaDt = 1.0;  // check_health stops a run above this
 
   // Checks for NaN, particles outside the domain and absurd overlaps.
   std::optional<Blowup> check_health() const;
