@@ -284,11 +284,11 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
   }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int width = std::max(1, options.jobs > 0 ? options.jobs : cores / spec.threads);
-  std::size_t todo = 0;
-  for (const Job& j : jobs) todo += !j.skip;
+  std::size_t to_run = 0;
+  for (const Job& j : jobs) to_run += !j.skip;
   if (!options.quiet)
     fmt::print("campaign '{}': {} runs ({} already completed), {} at once, {} thread(s) each, folder {}\n", spec.name,
-               jobs.size(), jobs.size() - todo, width, spec.threads, dir.string());
+               jobs.size(), jobs.size() - to_run, width, spec.threads, dir.string());
   std::atomic<std::size_t> next{0};
   std::atomic<bool> stop{false};  // a run was interrupted (Ctrl-C reaches the whole group): start no more
   std::mutex print;

@@ -3,6 +3,7 @@
 // ConfigError that names the file, a line and a column. Never a crash, a
 // hang, or another exception type. FRMDEM_FUZZ_MUTANTS sets the count per
 // file (default 150; the `stress` ctest runs 4000).
+#include "../cli_support.hpp"
 #include "../verification/test_support.hpp"
 
 #include <frmdem/campaign.hpp>
@@ -22,15 +23,9 @@
 
 namespace fs = std::filesystem;
 using namespace frmdem;
+using frmdem::test::slurp;
 
 namespace {
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 std::vector<std::string> split_lines(const std::string& text) {
   std::vector<std::string> out;
