@@ -7,6 +7,7 @@
 #include <frmdem/random.hpp>
 #include <frmdem/simulation.hpp>
 
+#include "lap.hpp"
 #include "pair_eval.hpp"
 
 #include <fmt/format.h>
@@ -46,12 +47,7 @@ void Simulation::accumulate_needs(std::uint32_t needs) {
   const Index* pj = neighbors.pj.data();
   const std::uint8_t* touching = neighbors.touching.data();
   if (needs & kNeedMaxNormalForce) {
-    max_fn_.assign(n, 0.0);
-    for (std::size_t k = 0; k < np; ++k) {
-      if (!touching[k]) continue;
-      max_fn_[pi[k]] = std::max(max_fn_[pi[k]], pair_fn_[k]);
-      max_fn_[pj[k]] = std::max(max_fn_[pj[k]], pair_fn_[k]);
-    }
+    // The pair pass of compute_forces (the only caller) gathered the pairs' part.
     for (const auto& b : boundaries_)
       for (std::size_t k = 0; k < b.contacts.size(); ++k) {
         const Index i = b.contacts.particle[k];
@@ -88,7 +84,7 @@ void Simulation::accumulate_needs(std::uint32_t needs) {
   }
 }
 
-void Simulation::check_breakage() {
+void Simulation::check_breakage(detail::Lap& lap) {
   Criterion& crit = *breakage_.criterion;
   if (!strengths_drawn_) {
     std::vector<Index> all(particles.size());
@@ -108,6 +104,7 @@ void Simulation::check_breakage() {
     return f.index >= particles.size() || (particles.flags[f.index] & (kFlagFixed | kFlagUnbreakable)) ||
            (min_age > 0 && particles.generation[f.index] > 0 && time_ - particles.born[f.index] < min_age);
   });
+  lap(phase_.criteria);
   if (failing_.empty()) return;
   // Refuse a cascade before it fills the memory: the run stops with a checkpoint.
   if (breakage_.max_particles > 0 && particles.size() + 13 * failing_.size() > breakage_.max_particles)
@@ -116,6 +113,7 @@ void Simulation::check_breakage() {
         "breakage.max_particles = {} (daughters breaking again at once: see breakage.min_age)",
         failing_.size(), particles.size(), totals_.events, breakage_.max_particles));
   break_particles(failing_);
+  lap(phase_.layouts);
 }
 
 // Takes the parent's pair contacts off its neighbours (the force pass put them

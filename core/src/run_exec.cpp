@@ -5,6 +5,7 @@
 #include <frmdem/specimen.hpp>
 #include <frmdem/voids.hpp>
 
+#include "lap.hpp"
 #include "run_voids.hpp"
 
 #include <fmt/format.h>
@@ -484,6 +485,33 @@ std::string checkpoint_config(const RunSpec& spec) {
 
 // Writes dir/checkpoint/ whole: into a new folder first, swapped into place
 // at the end, so a kill while writing leaves the previous checkpoint intact.
+// Where the wall time went (summary.json "timing"): the kernel's phases, and the
+// run's outputs and checkpoints; carried through checkpoints so that a resumed
+// run reports the whole run.
+struct RunTimes {
+  PhaseTimes kernel;
+  double outputs = 0, checkpoints = 0;
+};
+
+nlohmann::json times_json(const RunTimes& t) {
+  const PhaseTimes& k = t.kernel;
+  return {{"integrate", k.integrate}, {"boundaries", k.boundaries}, {"neighbors", k.neighbors},
+          {"pairs", k.pairs},         {"walls", k.walls},           {"criteria", k.criteria},
+          {"layouts", k.layouts},     {"engulfment", k.engulfment}, {"observers", k.observers},
+          {"outputs", t.outputs},     {"checkpoints", t.checkpoints}};
+}
+
+RunTimes times_from(const nlohmann::json& j) {
+  RunTimes t;
+  PhaseTimes& k = t.kernel;
+  for (auto [key, into] : {std::pair{"integrate", &k.integrate}, {"boundaries", &k.boundaries},
+                           {"neighbors", &k.neighbors}, {"pairs", &k.pairs}, {"walls", &k.walls},
+                           {"criteria", &k.criteria}, {"layouts", &k.layouts}, {"engulfment", &k.engulfment},
+                           {"observers", &k.observers}, {"outputs", &t.outputs}, {"checkpoints", &t.checkpoints}})
+    *into = j.value(key, 0.0);
+  return t;
+}
+
 void write_checkpoint(const fs::path& dir, const Simulation& sim, const std::string& why, bool resumable,
                       const nlohmann::json& run, const std::string& config) {
   const fs::path final_dir = dir / "checkpoint";
@@ -754,7 +782,11 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     last_gsd = last.at(2).get<std::uint64_t>();
     last_voids = last.at(3).get<std::uint64_t>();
   }
+  // Checkpoints before this session's timing (frmdem 0.x) have none: zeros.
+  RunTimes times = loop ? times_from(loop->value("timing", nlohmann::json::object())) : RunTimes{};
+  sim->set_phase_times(times.kernel);  // init()'s force pass came before the wall clock starts
   sim->bus.subscribe<OutputDue>([&](const OutputDue& e) {
+    detail::Lap lap;
     // Keyed by stage too: a stage's first row repeats the last state of the one before, with strains from zero.
     const std::uint64_t step = e.sim.step_count() * 64 + stage_index % 64;
     if (e.what == "timeseries" && step != last_row) {
@@ -772,6 +804,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       out.voids_frame(e.sim, stage_name);
       last_voids = step;
     }
+    lap(times.outputs);
   });
   if (sim->breakage_configured())
     sim->bus.subscribe<Breakage>([&](const Breakage& e) { out.events(e.sim, stage_name); });
@@ -968,8 +1001,14 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
           {"last_outputs", {last_row, last_frame, last_gsd, last_voids}},
           {"particle_steps", particle_steps},
           {"wall_seconds", wall_before + std::chrono::duration<double>(t_write - wall0).count()},
+          {"timing", [&] {
+             RunTimes t = times;
+             t.kernel = sim->phase_times();
+             return times_json(t);
+           }()},
       };
       write_checkpoint(dir, *sim, why, resumable, {{"loop", lp}, {"folder", out.save()}}, config_text);
+      times.checkpoints += std::chrono::duration<double>(Clock::now() - t_write).count();
       out.log(fmt::format("checkpoint at step {}, t = {:.6g} s ({}): {} ({:.2f} s)", sim->step_count(), sim->time(),
                           why, (dir / "checkpoint").string(),
                           std::chrono::duration<double>(Clock::now() - t_write).count()),
@@ -1182,6 +1221,19 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
       {"particle_steps_per_second", wall > 0 ? particle_steps / wall : 0.0},
       {"stages", stages},
   };
+  {
+    times.kernel = sim->phase_times();
+    nlohmann::json t = times_json(times);
+    // Set-up (reading, generating), run control, health checks and logging.
+    t["other"] = wall - times.kernel.sum() - times.outputs - times.checkpoints;
+    summary["timing"] = t;
+    if (wall > 0) {
+      std::string shares;
+      for (const auto& [k, v] : t.items())
+        if (v.get<double>() >= 0.005 * wall) shares += fmt::format("{}{} {:.1f} %", shares.empty() ? "" : ", ", k, 100 * v.get<double>() / wall);
+      out.log("time spent: " + shares, !quiet);
+    }
+  }
   if (exit_code == 0) summary["packing"] = "packing.csv";
   nlohmann::json bounds = nlohmann::json::object();
   for (std::size_t k = 0; k < sim->boundary_count(); ++k) {

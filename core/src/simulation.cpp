@@ -1,5 +1,6 @@
 #include <frmdem/simulation.hpp>
 
+#include "lap.hpp"
 #include "pair_eval.hpp"
 
 #include <algorithm>
@@ -155,14 +156,18 @@ void Simulation::init() {
   }
   update_dt();
   dirty_ = true;
+  detail::Lap lap;
   ensure_neighbors();
-  compute_forces();
+  lap(phase_.neighbors);
+  compute_forces(lap);
   initialised_ = true;
 }
 
 void Simulation::step() {
   if (!initialised_) init();
+  detail::Lap lap;
   if (bus.wanted<StepBegin>()) bus.publish(StepBegin{*this});
+  lap(phase_.observers);
   update_dt();
   const double dt = dt_, h = 0.5 * dt_;
   const std::size_t n = particles.size();
@@ -180,13 +185,19 @@ void Simulation::step() {
     w[i] += (h * ii[i]) * t[i];
     x[i] += dt * v[i];
   }
+  lap(phase_.integrate);
   StepInfo info{time_, dt, step_};
   for (auto& b : boundaries_) b.impl->advance(info);
   time_ += dt;
   ++step_;
-  if (!engulfed_.empty()) remove_engulfed();
+  lap(phase_.boundaries);
+  if (!engulfed_.empty()) {
+    remove_engulfed();
+    lap(phase_.engulfment);
+  }
   ensure_neighbors();  // may re-sort the particles: take the array pointers again below
-  compute_forces();
+  lap(phase_.neighbors);
+  compute_forces(lap);
   v = particles.vel.data();
   w = particles.omega.data();
   f = particles.force.data();
@@ -198,9 +209,10 @@ void Simulation::step() {
     v[i] += (h * im[i]) * f[i];
     w[i] += (h * ii[i]) * t[i];
   }
+  lap(phase_.integrate);
 }
 
-void Simulation::compute_forces() {
+void Simulation::compute_forces(detail::Lap& lap) {
   const std::size_t n = particles.size();
   const Vec3 g = settings_.gravity;
   Vec3* f = particles.force.data();
@@ -210,33 +222,51 @@ void Simulation::compute_forces() {
     f[i] = m[i] * g;
     t[i].setZero();
   }
+  lap(phase_.integrate);
   const bool rolling = settings_.material.rolling_friction > 0;
   const bool parallel = settings_.threads > 1;
+  // A criterion of the largest normal force gets it from the pair pass itself
+  // (one pass over the pairs less per step); walls are added in accumulate_needs.
+  max_fn_in_pairs_ = breakage_active_ && (breakage_.criterion->needs() & kNeedMaxNormalForce);
+  if (max_fn_in_pairs_) max_fn_.assign(n, 0.0);
   if (rolling) {
-    parallel ? pair_forces<true, true>() : pair_forces<true, false>();
+    parallel ? pair_forces<true, true, false>()
+    : max_fn_in_pairs_ ? pair_forces<true, false, true>()
+                       : pair_forces<true, false, false>();
   } else {
-    parallel ? pair_forces<false, true>() : pair_forces<false, false>();
+    parallel ? pair_forces<false, true, false>()
+    : max_fn_in_pairs_ ? pair_forces<false, false, true>()
+                       : pair_forces<false, false, false>();
   }
+  lap(phase_.pairs);
   wall_forces();
+  lap(phase_.walls);
   // Before damping: the daughters' and neighbours' forces are corrected
   // locally and then damped like all others.
   events_.clear();
   events_.insert(events_.end(), removals_.begin(), removals_.end());
   removals_.clear();
   if (breakage_active_) {
-    check_breakage();
+    check_breakage(lap);
     find_engulfed();
+    lap(phase_.engulfment);
   }
-  if (settings_.material.local_damping > 0) local_damping();
+  if (settings_.material.local_damping > 0) {
+    local_damping();
+    lap(phase_.integrate);
+  }
   if (bus.wanted<ForcesComputed>()) bus.publish(ForcesComputed{*this});
   if (!events_.empty() && bus.wanted<Breakage>()) bus.publish(Breakage{*this, events_.size()});
+  lap(phase_.observers);
 }
 
 // Each pair is evaluated once. With one thread its force goes straight onto
 // both particles in pair order; with several, results go to per-pair buffers
 // and each particle sums its pairs in ascending pair order, which is the same
 // order, so the answer is bit-identical whatever the thread count.
-template <bool kRolling, bool kParallel>
+// kMaxFn (one thread): also gather each particle's largest normal force,
+// compiled out when no criterion asks; the threaded gather does it per particle.
+template <bool kRolling, bool kParallel, bool kMaxFn>
 void Simulation::pair_forces() {
   const std::size_t np = neighbors.size();
   pair_fn_.resize(np);
@@ -266,6 +296,7 @@ void Simulation::pair_forces() {
   Vec3* ptj = pair_tj_.data();
   const ContactConstants c = law_;
   const double dt = dt_;
+  double* mf = max_fn_in_pairs_ ? max_fn_.data() : nullptr;
 
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel)
   for (std::size_t k = 0; k < np; ++k) {
@@ -295,6 +326,10 @@ void Simulation::pair_forces() {
       f[j] -= res.force;
       t[i] += res.torque_i;
       t[j] += res.torque_j;
+      if constexpr (kMaxFn) {
+        mf[i] = std::max(mf[i], res.fn);
+        mf[j] = std::max(mf[j], res.fn);
+      }
     }
   }
   if constexpr (kParallel) {
@@ -304,9 +339,11 @@ void Simulation::pair_forces() {
 #pragma omp parallel for schedule(static) num_threads(settings_.threads)
     for (std::size_t i = 0; i < n; ++i) {
       Vec3 fi = f[i], ti = t[i];
+      double fmax = 0;
       for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
         const std::uint32_t k = inc[q] >> 1;
         if (!touching[k]) continue;
+        fmax = std::max(fmax, fnv[k]);
         if (inc[q] & 1u) {
           fi -= pf[k];
           ti += ptj[k];
@@ -317,6 +354,7 @@ void Simulation::pair_forces() {
       }
       f[i] = fi;
       t[i] = ti;
+      if (mf) mf[i] = fmax;
     }
     // Pairs added by breakage since the build are in no incidence list. They
     // come after all built pairs, so adding them last, in order, keeps each
@@ -327,6 +365,10 @@ void Simulation::pair_forces() {
       t[pi[k]] += pti[k];
       f[pj[k]] -= pf[k];
       t[pj[k]] += ptj[k];
+      if (mf) {
+        mf[pi[k]] = std::max(mf[pi[k]], fnv[k]);
+        mf[pj[k]] = std::max(mf[pj[k]], fnv[k]);
+      }
     }
   }
 }

@@ -50,8 +50,28 @@ std::string scene() {
 nlohmann::json timeless(nlohmann::json j) {
   j.erase("wall_seconds");
   j.erase("particle_steps_per_second");
+  j.erase("timing");
   for (auto& st : j["stages"]) st.erase("wall_seconds");
   return j;
+}
+
+// summary.json "timing": every part non-negative, the parts summing to the
+// wall time (the remainder is "other"); the breakage parts are zero exactly
+// when nothing can break.
+void expect_profile_of(const nlohmann::json& summary, bool breaks) {
+  const nlohmann::json& t = summary.at("timing");
+  double sum = 0;
+  for (const auto& [k, v] : t.items()) {
+    EXPECT_GE(v.get<double>(), 0) << k;
+    sum += v.get<double>();
+  }
+  EXPECT_NEAR(sum, summary["wall_seconds"].get<double>(), 1e-9 * sum);
+  EXPECT_GT(t["pairs"].get<double>(), 0);
+  EXPECT_GT(t["neighbors"].get<double>(), 0);
+  for (const char* k : {"criteria", "layouts", "engulfment"}) {
+    if (breaks) EXPECT_GT(t[k].get<double>(), 0) << k;
+    else EXPECT_EQ(t[k].get<double>(), 0) << k;
+  }
 }
 
 // `frmdem ARGS` stopped as by SIGTERM at the first step from `step` on where it can checkpoint.
@@ -99,6 +119,9 @@ TEST(Restart, ResumedRunEqualsTheRunNeverStopped) {
   EXPECT_GE(ck_step, stop);
   EXPECT_LT(ck_step, stop + 100);
   EXPECT_NE(state.find("resumable: true"), std::string::npos) << state;
+  const double pairs_before =
+      nlohmann::json::parse(slurp(d.path / "cut" / "checkpoint" / "run.json"))["loop"]["timing"]["pairs"];
+  EXPECT_GT(pairs_before, 0);
   // Grains broke on both sides of the checkpoint, so fragments, lineage and strengths cross it.
   int before = 0, after = 0;
   {
@@ -137,6 +160,11 @@ TEST(Restart, ResumedRunEqualsTheRunNeverStopped) {
   const auto resumed = nlohmann::json::parse(slurp(d.path / "cut" / "summary.json"));
   EXPECT_EQ(timeless(resumed), timeless(whole)) << timeless(resumed).dump(1);
   EXPECT_EQ(resumed["status"], "completed");
+  // The profile covers the whole run: the part before the stop is carried on,
+  // and the parts add up to the wall time without overlapping.
+  expect_profile_of(resumed, true);
+  EXPECT_GT(resumed["timing"]["pairs"].get<double>(), pairs_before);
+  expect_profile_of(whole, true);
   std::printf("[ measured ] %d steps, stopped at %llu, checkpoint at %llu, breakage events %d before and %d after, "
               "peak q %.9g Pa both ways\n",
               whole["steps"].get<int>(), (unsigned long long)stop, (unsigned long long)ck_step, before, after,
@@ -161,6 +189,9 @@ TEST(Restart, PeriodicCheckpointsDoNotChangeTheRun) {
   EXPECT_GE(written, 1) << log;
   EXPECT_TRUE(slurp(d.path / "a" / "timeseries.csv") == slurp(d.path / "b" / "timeseries.csv"));
   EXPECT_TRUE(slurp(d.path / "a" / "packing.csv") == slurp(d.path / "b" / "packing.csv"));
+  // Generation only: the breakage pipeline takes no time at all.
+  expect_profile_of(nlohmann::json::parse(slurp(d.path / "a" / "summary.json")), false);
+  EXPECT_GT(nlohmann::json::parse(slurp(d.path / "b" / "summary.json"))["timing"]["checkpoints"].get<double>(), 0);
   // The command line's cadence (what a campaign passes) does the same.
   r = run_cli("run a.yaml --out c --quiet --checkpoint-every 0.2", d.path);
   ASSERT_EQ(r.code, 0) << r.out;

@@ -18,6 +18,10 @@
 
 namespace frmdem {
 
+namespace detail {
+class Lap;
+}
+
 struct KernelSettings {
   Material material;
   Vec3 gravity = Vec3(0, 0, -9.81);
@@ -55,6 +59,24 @@ struct BreakageSetup {
   // is pressed into them by the chain it sits in) is removed as fines before
   // the next force pass; its volume and mass are booked as a removal record.
   bool remove_engulfed = true;
+};
+
+// Wall-clock seconds spent in each part of step(), summed since the start of
+// the run (a run's profile, in summary.json). Two clock reads per part and
+// step: about 0.2 us a step, under 0.1 % of a step of a few thousand grains.
+struct PhaseTimes {
+  double integrate = 0;   // the two Verlet half-kicks and drift, gravity, local damping
+  double boundaries = 0;  // advancing walls and servos
+  double neighbors = 0;   // skin checks, rebuilds and locality sorts
+  double pairs = 0;       // the particle-pair contact law
+  double walls = 0;       // wall detection and wall contacts
+  double criteria = 0;    // what the criterion needs (max force, stress) and its selection
+  double layouts = 0;     // replacing parents by daughters, local relaxation
+  double engulfment = 0;  // finding and removing engulfed fragments
+  double observers = 0;   // measurements subscribed to the step (force chains, fabric)
+  double sum() const {
+    return integrate + boundaries + neighbors + pairs + walls + criteria + layouts + engulfment + observers;
+  }
 };
 
 // One parent replaced by its daughters.
@@ -196,6 +218,10 @@ class Simulation {
   // rebuilds the neighbour list from it. The next step() continues exactly.
   void load_state(ckpt::Reader& r);
 
+  // Where step() spent its time; restored on resume so that it covers the run.
+  const PhaseTimes& phase_times() const { return phase_; }
+  void set_phase_times(const PhaseTimes& t) { phase_ = t; }
+
   // Temporarily changes the particle friction (generation at reduced friction).
   void set_friction(double mu);
   void set_local_damping(double alpha) { settings_.material.local_damping = alpha; }
@@ -213,9 +239,9 @@ class Simulation {
     ContactConstants law;
   };
 
-  void compute_forces();
+  void compute_forces(detail::Lap& lap);
   void accumulate_needs(std::uint32_t needs);
-  void check_breakage();
+  void check_breakage(detail::Lap& lap);
   void find_engulfed();     // after the force pass: fragments pressed past their centre
   void remove_engulfed();   // before the next one: takes them out, records them
   bool engulfed_pair(Index a, Index b, double dist) const;
@@ -228,7 +254,7 @@ class Simulation {
   void local_energy(std::span<const Index> which, double& kinetic, double& elastic);
   void fit_pair_arrays();
   void pairs_touching(std::span<const Index> which, std::vector<std::uint32_t>& out) const;
-  template <bool kRolling, bool kParallel>
+  template <bool kRolling, bool kParallel, bool kMaxFn>
   void pair_forces();
   void wall_forces();
   void local_damping();
@@ -239,12 +265,14 @@ class Simulation {
 
   KernelSettings settings_;
   ContactConstants law_;
+  PhaseTimes phase_;
   std::vector<BoundarySlot> boundaries_;
   double time_ = 0, dt_ = 0, dt_radius_ = -1, dt_particles_ = 0;
   std::uint64_t step_ = 0;
   bool dirty_ = true;         // particles added/removed since the last build
   bool initialised_ = false;
   bool record_pair_forces_ = false, pair_forces_valid_ = false;
+  bool max_fn_in_pairs_ = false;  // this force pass's pair loop filled max_fn_
   std::uint64_t rebuilds_since_sort_ = 0;
   std::uint64_t built_at_step_ = UINT64_MAX;  // step of the last neighbour build
   // Per-pair results (threaded path) and magnitudes (both paths).

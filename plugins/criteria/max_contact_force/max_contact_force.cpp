@@ -80,13 +80,14 @@ class MaxContactForce final : public Criterion {
   void select(const BreakageView& view, std::vector<FailingParticle>& out) override {
     const Particles& p = view.particles;
     if (view.max_normal_force.size() < p.size()) return;  // the kernel did not accumulate forces
+    const double* fmax = view.max_normal_force.data();
     for (Index i = 0; i < p.size(); ++i) {
-      if (!weibull_.eligible(p, i)) continue;
       const double r = p.radius[i];
       const double area = std::numbers::pi * r * r * sin_theta_ * sin_theta_;  // Eq. 4
       const double threshold = p.strength[i] * area;                          // Eq. 7: F' = sigma_lim A_f
-      const double f = view.max_normal_force[i];
-      if (f >= threshold) out.push_back({i, f, threshold});
+      // The force test first: it rejects nearly every grain, and it is the cheap one.
+      if (fmax[i] < threshold || !weibull_.eligible(p, i)) continue;
+      out.push_back({i, fmax[i], threshold});
     }
   }
 
