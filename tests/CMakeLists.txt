@@ -67,4 +67,7 @@ if(FRMDEM_STRESS_TESTS)
   add_test(NAME stress.RepeatedBreakage COMMAND frmdem_tests --gtest_filter=RepeatedBreakage.*)
   set_tests_properties(stress.RepeatedBreakage PROPERTIES LABELS stress TIMEOUT 3600
                        ENVIRONMENT "FRMDEM_REPEATED_MS=8;FRMDEM_REPEATED_THETA=5")
+  add_test(NAME stress.LongRun COMMAND frmdem_tests --gtest_filter=LongRun.*)
+  set_tests_properties(stress.LongRun PROPERTIES LABELS stress TIMEOUT 7200
+                       ENVIRONMENT "FRMDEM_LONG_SHEAR_STEPS=1000000;FRMDEM_LONG_INERTIAL=2e-4")
 endif()

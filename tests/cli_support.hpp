@@ -28,6 +28,13 @@ inline CliResult run_cli(const std::string& args, const std::filesystem::path& c
   return r;
 }
 
+// Writes `text` to dir/run.yaml and runs it into dir/out on one thread, quiet.
+// The run's exit code and output; its summary is dir/out/summary.json.
+inline CliResult run_file(const std::filesystem::path& dir, const std::string& text) {
+  std::ofstream(dir / "run.yaml") << text;
+  return run_cli("run run.yaml --out out --quiet --threads 1", dir);
+}
+
 // A whole file as bytes (empty if it cannot be read).
 inline std::string slurp(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);

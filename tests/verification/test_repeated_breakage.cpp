@@ -107,8 +107,7 @@ TEST(RepeatedBreakage, FragmentsBreakDownToDlimUnder2MPa) {
   text.replace(text.find("DURATION"), 8, duration);
   const char* th = std::getenv("FRMDEM_REPEATED_THETA");
   text.replace(text.find("THETA"), 5, th ? th : "5.5");
-  std::ofstream(d / "run.yaml") << text;
-  const auto r = frmdem::test::run_cli("run run.yaml --out out --quiet --threads 1", d);
+  const auto r = frmdem::test::run_file(d, text);
   ASSERT_EQ(r.code, 0) << r.out;
   const auto s = nlohmann::json::parse(std::ifstream(d / "out" / "summary.json"));
   ASSERT_EQ(s["status"], "completed");
