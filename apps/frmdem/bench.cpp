@@ -29,6 +29,7 @@ int run_bench(const BenchOptions& o, PluginRegistry& registry) {
   sim.add_boundary("bottom", registry.make_boundary("platen", config::validate(plane, pp, "<bench>", "bottom")));
   sim.add_boundary("wall", registry.make_boundary("cylinder", config::validate(cyl, cp, "<bench>", "wall")));
   sim.init();
+  sim.set_phase_times({});  // the stepping loop only
   const auto t0 = std::chrono::steady_clock::now();
   for (long s = 0; s < o.steps; ++s) sim.step();
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -40,6 +41,10 @@ int run_bench(const BenchOptions& o, PluginRegistry& registry) {
   fmt::print("  dt {:.3g} s, skin {:.3g} m, {} neighbour levels, {} builds, {} contacts, {} wall contacts, KE {:.4e} J\n",
              sim.dt(), sim.settings().skin, sim.neighbors.levels(), sim.neighbors.builds(), sim.pair_contacts(),
              sim.wall_contact_count(), sim.kinetic_energy());
+  const PhaseTimes& ph = sim.phase_times();
+  fmt::print("  time: pairs {:.1f} %, walls {:.1f} %, neighbors {:.1f} %, integrate {:.1f} %, boundaries {:.1f} %\n",
+             100 * ph.pairs / secs, 100 * ph.walls / secs, 100 * ph.neighbors / secs, 100 * ph.integrate / secs,
+             100 * ph.boundaries / secs);
   fmt::print("frmdem threads={} skin={}: {} particles, {} steps, {:.2f} s, {:.3e} particle-steps/s\n", o.threads,
              o.skin, sim.particles.size(), o.steps, secs, n * o.steps / secs);
   return 0;
