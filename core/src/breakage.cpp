@@ -113,6 +113,7 @@ void Simulation::check_breakage(detail::Lap& lap) {
         "breakage.max_particles = {} (daughters breaking again at once: see breakage.min_age)",
         failing_.size(), particles.size(), totals_.events, breakage_.max_particles));
   break_particles(failing_);
+  broke_this_pass_ = true;
   lap(phase_.layouts);
 }
 
@@ -577,7 +578,9 @@ void Simulation::find_engulfed() {
   engulfed_.clear();
   if (!breakage_.remove_engulfed || !fragments_present_) return;
   const Particles& p = particles;
-  const std::size_t np = neighbors.size();
+  // The pair pass counted the pairs with a centre inside the other grain; only
+  // pairs made by this pass's events were not seen.
+  const std::size_t np = deep_pairs_ > 0 || broke_this_pass_ ? neighbors.size() : 0;
   for (std::size_t k = 0; k < np; ++k) {
     if (!neighbors.touching[k]) continue;
     const Index a = neighbors.pi[k], b = neighbors.pj[k];

@@ -17,9 +17,11 @@ struct PairState {
 };
 
 // nrm: unit vector from i to j. False (and history cleared) if i and j do not touch or both are fixed.
+// dist_out, if given, receives the centre distance of a touching pair.
 template <bool kRolling>
 [[gnu::always_inline]] inline bool eval_pair(const ContactConstants& c, const PairState& s, Index i, Index j,
-                                             Vec3& shear, double dt, ContactResult& res, Vec3& nrm) {
+                                             Vec3& shear, double dt, ContactResult& res, Vec3& nrm,
+                                             double* dist_out = nullptr) {
   const Vec3 d = s.x[j] - s.x[i];
   const double rs = s.r[i] + s.r[j];
   const double d2 = d.squaredNorm();
@@ -29,6 +31,7 @@ template <bool kRolling>
     return false;
   }
   const double dist = std::sqrt(d2);
+  if (dist_out) *dist_out = dist;
   const double delta = rs - dist;
   nrm = d / dist;
   const double ai = s.r[i] - 0.5 * delta, aj = s.r[j] - 0.5 * delta;

@@ -231,11 +231,11 @@ void Simulation::compute_forces(detail::Lap& lap) {
   if (max_fn_in_pairs_) max_fn_.assign(n, 0.0);
   if (rolling) {
     parallel ? pair_forces<true, true, false>()
-    : max_fn_in_pairs_ ? pair_forces<true, false, true>()
+    : breakage_active_ ? pair_forces<true, false, true>()
                        : pair_forces<true, false, false>();
   } else {
     parallel ? pair_forces<false, true, false>()
-    : max_fn_in_pairs_ ? pair_forces<false, false, true>()
+    : breakage_active_ ? pair_forces<false, false, true>()
                        : pair_forces<false, false, false>();
   }
   lap(phase_.pairs);
@@ -247,6 +247,7 @@ void Simulation::compute_forces(detail::Lap& lap) {
   events_.insert(events_.end(), removals_.begin(), removals_.end());
   removals_.clear();
   if (breakage_active_) {
+    broke_this_pass_ = false;
     check_breakage(lap);
     find_engulfed();
     lap(phase_.engulfment);
@@ -264,9 +265,12 @@ void Simulation::compute_forces(detail::Lap& lap) {
 // both particles in pair order; with several, results go to per-pair buffers
 // and each particle sums its pairs in ascending pair order, which is the same
 // order, so the answer is bit-identical whatever the thread count.
-// kMaxFn (one thread): also gather each particle's largest normal force,
-// compiled out when no criterion asks; the threaded gather does it per particle.
-template <bool kRolling, bool kParallel, bool kMaxFn>
+// kBreakage (one thread, breakage on): also gather each particle's largest
+// normal force if the criterion asks, and count the pairs deep enough for an
+// engulfed fragment (centre inside the other grain), so that find_engulfed
+// need not scan the pairs when there is none. Compiled out without breakage;
+// the threaded path does the same at run time.
+template <bool kRolling, bool kParallel, bool kBreakage>
 void Simulation::pair_forces() {
   const std::size_t np = neighbors.size();
   pair_fn_.resize(np);
@@ -297,19 +301,23 @@ void Simulation::pair_forces() {
   const ContactConstants c = law_;
   const double dt = dt_;
   double* mf = max_fn_in_pairs_ ? max_fn_.data() : nullptr;
+  const bool count_deep = breakage_active_ && breakage_.remove_engulfed;  // fragments_present_ may be set later in this pass
+  std::size_t deep = 0;
 
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel)
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel) reduction(+ : deep)
   for (std::size_t k = 0; k < np; ++k) {
     const Index i = pi[k], j = pj[k];
     ContactResult res;
     Vec3 nrm;
-    if (!detail::eval_pair<kRolling>(c, st, i, j, shear[k], dt, res, nrm)) {
+    double dist = 0;
+    if (!detail::eval_pair<kRolling>(c, st, i, j, shear[k], dt, res, nrm, &dist)) {
       touching[k] = 0;
       fnv[k] = 0;
       ftv[k] = 0;
       continue;  // the gather skips pairs that do not touch: their buffers stay stale
     }
     touching[k] = 1;
+    if (kBreakage || (kParallel && count_deep)) deep += dist < std::max(st.r[i], st.r[j]);
     fnv[k] = res.fn;
     ftv[k] = (res.force + res.fn * nrm).norm();
     if constexpr (kParallel) {
@@ -326,12 +334,13 @@ void Simulation::pair_forces() {
       f[j] -= res.force;
       t[i] += res.torque_i;
       t[j] += res.torque_j;
-      if constexpr (kMaxFn) {
+      if (kBreakage && mf) {
         mf[i] = std::max(mf[i], res.fn);
         mf[j] = std::max(mf[j], res.fn);
       }
     }
   }
+  deep_pairs_ = deep;
   if constexpr (kParallel) {
     const std::size_t n = particles.size();
     const std::uint32_t* off = neighbors.inc_offset.data();

@@ -384,6 +384,11 @@ TEST(Cli, TimeStepAtAndAboveTheStableLimitStopsWithADiagnosis) {
   int stopped = 0;
   for (const double k : {1.0, 1.5, 2.0, 4.0, 8.0}) {
     const Outcome o = run(fmt::format("{{fixed: {:.6g} s}}", k * rayleigh), fmt::format("x{}", k));
+    // Up to 1.5 x the run is accurate and must not be refused (a check every step with the
+    // same limit of 1 would stop both: impacts reach omega dt 1.0 and 1.02 there).
+    if (k <= 1.5) {
+      EXPECT_EQ(o.code, 0) << k << " x Rayleigh was refused: " << o.message;
+    }
     if (o.code == 0) {
       // A settled pile differs by chaos between valid steps (measured +1.3 % at 1 x, -2.7 % at 1.5 x); the
       // run that completed unstable was +18 %.

@@ -66,8 +66,11 @@ void build(Scene& s, bool remove) {
 
 }  // namespace
 
-TEST(Engulfed, FragmentsPastTheirCentreAreRemovedWithARecord) {
+// The pair pass counts the deep pairs (one thread inline, two in its threaded
+// path); the removal must not depend on which.
+void removes_with_a_record(int threads) {
   Scene s;
+  s.sim.set_threads(threads);
   build(s, true);
   Simulation& sim = s.sim;
   const std::size_t n0 = sim.particles.size();
@@ -112,6 +115,13 @@ TEST(Engulfed, FragmentsPastTheirCentreAreRemovedWithARecord) {
   for (std::size_t k = 0; k < sim.neighbors.size(); ++k)
     found |= (sim.neighbors.pi[k] == std::min(a, f) && sim.neighbors.pj[k] == std::max(a, f));
   EXPECT_TRUE(found);
+}
+
+TEST(Engulfed, FragmentsPastTheirCentreAreRemovedWithARecord) {
+  for (const int threads : {1, 2}) {
+    SCOPED_TRACE(threads);
+    removes_with_a_record(threads);
+  }
 }
 
 TEST(Engulfed, KeepLeavesThemAndTheGuardSeesThem) {

@@ -10,6 +10,7 @@
 #include <frmdem/plugin/criterion.hpp>
 #include <frmdem/plugin/layout.hpp>
 
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <span>
@@ -254,7 +255,7 @@ class Simulation {
   void local_energy(std::span<const Index> which, double& kinetic, double& elastic);
   void fit_pair_arrays();
   void pairs_touching(std::span<const Index> which, std::vector<std::uint32_t>& out) const;
-  template <bool kRolling, bool kParallel, bool kMaxFn>
+  template <bool kRolling, bool kParallel, bool kBreakage>
   void pair_forces();
   void wall_forces();
   void local_damping();
@@ -273,6 +274,10 @@ class Simulation {
   bool initialised_ = false;
   bool record_pair_forces_ = false, pair_forces_valid_ = false;
   bool max_fn_in_pairs_ = false;  // this force pass's pair loop filled max_fn_
+  // Touching pairs of this force pass with a centre inside the other grain, and
+  // whether parents broke since (their daughters' pairs were not counted).
+  std::size_t deep_pairs_ = 0;
+  bool broke_this_pass_ = false;
   std::uint64_t rebuilds_since_sort_ = 0;
   std::uint64_t built_at_step_ = UINT64_MAX;  // step of the last neighbour build
   // Per-pair results (threaded path) and magnitudes (both paths).
