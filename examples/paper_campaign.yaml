@@ -13,5 +13,7 @@ pressures: [50 kPa, 100 kPa, 500 kPa, 1 MPa, 2 MPa]
 layouts: [none, dfm, expansion]
 threads: 1
 per_pressure:
-  # first estimates from the 50 and 100 kPa sweeps and the theta_0 = 7 deg runs
-  breakage.criterion.theta_0: [2.6 deg, 3.3 deg, 5.4 deg, 6.2 deg, 7.6 deg]
+  # from the 50 and 100 kPa sweeps and the theta_0 = 7 deg runs; 500 kPa
+  # corrected from 5.4 deg (351 originals broken, Table 4: 539) at the
+  # measured slope, count ~ (sin^2 theta_0)^-5.3
+  breakage.criterion.theta_0: [2.6 deg, 3.3 deg, 5.2 deg, 6.2 deg, 7.6 deg]
