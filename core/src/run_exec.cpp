@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <bit>
 #include <cstdlib>
@@ -19,6 +20,7 @@
 #include <csignal>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <optional>
 #include <sstream>
@@ -1228,9 +1230,13 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     t["other"] = wall - times.kernel.sum() - times.outputs - times.checkpoints;
     summary["timing"] = t;
     if (wall > 0) {
+      // Largest first: the line is read for what to optimise.
+      std::vector<std::pair<double, std::string>> parts;
+      for (const auto& [k, v] : t.items()) parts.emplace_back(v.get<double>(), k);
+      std::sort(parts.begin(), parts.end(), std::greater<>());
       std::string shares;
-      for (const auto& [k, v] : t.items())
-        if (v.get<double>() >= 0.005 * wall) shares += fmt::format("{}{} {:.1f} %", shares.empty() ? "" : ", ", k, 100 * v.get<double>() / wall);
+      for (const auto& [v, k] : parts)
+        if (v >= 0.005 * wall) shares += fmt::format("{}{} {:.1f} %", shares.empty() ? "" : ", ", k, 100 * v / wall);
       out.log("time spent: " + shares, !quiet);
     }
   }

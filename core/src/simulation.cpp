@@ -224,7 +224,7 @@ void Simulation::compute_forces(detail::Lap& lap) {
   }
   lap(phase_.integrate);
   const bool rolling = settings_.material.rolling_friction > 0;
-  const bool parallel = settings_.threads > 1;
+  const bool parallel = settings_.threads > 1 && neighbors.size() >= settings_.parallel_min_pairs;
   // A criterion of the largest normal force gets it from the pair pass itself
   // (one pass over the pairs less per step); walls are added in accumulate_needs.
   max_fn_in_pairs_ = breakage_active_ && (breakage_.criterion->needs() & kNeedMaxNormalForce);

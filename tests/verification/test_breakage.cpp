@@ -322,6 +322,7 @@ TEST(Breakage, OneAndTwoThreadsAgreeBitForBit) {
     Simulation sim;
     fill(sim, 5, 4);
     sim.set_threads(t + 1);
+    sim.set_parallel_min_pairs(0);  // the threaded pair pass even for this small lattice
     sim.set_breakage(setup("expansion", "{}", kWeak));
     sim.init();
     for (int s = 0; s < 300; ++s) sim.step();

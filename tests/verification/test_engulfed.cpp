@@ -71,6 +71,7 @@ void build(Scene& s, bool remove) {
 void removes_with_a_record(int threads) {
   Scene s;
   s.sim.set_threads(threads);
+  s.sim.set_parallel_min_pairs(0);
   build(s, true);
   Simulation& sim = s.sim;
   const std::size_t n0 = sim.particles.size();

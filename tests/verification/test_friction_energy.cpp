@@ -65,6 +65,7 @@ std::unique_ptr<Simulation> box_of_spheres(int n, double restitution, double fri
   k.material.restitution = restitution;
   k.gravity = Vec3::Zero();
   k.threads = threads;
+  k.parallel_min_pairs = 0;  // the threaded pair pass even for this small box
   k.dt_safety = dt_safety;
   auto sim = std::make_unique<Simulation>(k);
   // Spheres on a jittered lattice in a 10 mm box, random velocities of ~1 m/s.

@@ -30,6 +30,9 @@ struct KernelSettings {
   double dt_fixed = 0;     // > 0: use this step instead (benchmarks)
   double skin = 0;         // Verlet skin, m; 0: 0.2 x the smallest radius at init
   int threads = 1;
+  // Fewer pairs than this take the one-thread pair pass (the same bits):
+  // waking threads costs tens of microseconds, far more on a busy machine.
+  std::size_t parallel_min_pairs = 4096;
   int sort_every = 50;     // re-sort particles for locality every this many rebuilds (0: never)
   // Particles outside this box stop the run with a diagnosis (default: unbounded).
   Vec3 domain_lo = Vec3::Constant(-1e300), domain_hi = Vec3::Constant(1e300);
@@ -125,6 +128,7 @@ class Simulation {
   void set_fixed_dt(double dt);
   void set_domain(const Vec3& lo, const Vec3& hi) { settings_.domain_lo = lo; settings_.domain_hi = hi; }
   void set_max_overlap(double f) { settings_.max_overlap = f; }
+  void set_parallel_min_pairs(std::size_t n) { settings_.parallel_min_pairs = n; }
 
   // Boundaries are evaluated in the order they were added.
   void add_boundary(const std::string& name, std::shared_ptr<Boundary> b);
