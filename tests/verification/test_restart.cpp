@@ -173,12 +173,13 @@ TEST(Restart, ResumedRunEqualsTheRunNeverStopped) {
 
 TEST(Restart, PeriodicCheckpointsDoNotChangeTheRun) {
   Dir d("periodic");
-  // The generation stage only, twice: once with a checkpoint every 0.2 s of wall clock.
+  // The generation stage only, twice: once with a checkpoint every 0.01 s of wall clock (the run takes
+  // about 0.3 s on a quiet machine: a cadence near that would write none).
   std::string base = scene();
   base = base.substr(0, base.find("  - name: consolidate")) + "output: {vtk: false}\n";
   std::ofstream(d.path / "a.yaml") << base;
   std::ofstream(d.path / "b.yaml") << replaced(base, "output: {vtk: false}",
-                                               "output: {vtk: false, checkpoint_every: 0.2 s}");
+                                               "output: {vtk: false, checkpoint_every: 0.01 s}");
   auto r = run_cli("run a.yaml --out a --quiet", d.path);
   ASSERT_EQ(r.code, 0) << r.out;
   r = run_cli("run b.yaml --out b --quiet", d.path);
@@ -193,7 +194,7 @@ TEST(Restart, PeriodicCheckpointsDoNotChangeTheRun) {
   expect_profile_of(nlohmann::json::parse(slurp(d.path / "a" / "summary.json")), false);
   EXPECT_GT(nlohmann::json::parse(slurp(d.path / "b" / "summary.json"))["timing"]["checkpoints"].get<double>(), 0);
   // The command line's cadence (what a campaign passes) does the same.
-  r = run_cli("run a.yaml --out c --quiet --checkpoint-every 0.2", d.path);
+  r = run_cli("run a.yaml --out c --quiet --checkpoint-every 0.01", d.path);
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(slurp(d.path / "c" / "log.txt").find("(periodic)"), std::string::npos);
   EXPECT_TRUE(slurp(d.path / "a" / "timeseries.csv") == slurp(d.path / "c" / "timeseries.csv"));
