@@ -10,7 +10,6 @@
 #include <frmdem/plugin/criterion.hpp>
 #include <frmdem/plugin/layout.hpp>
 
-#include <cmath>
 #include <memory>
 #include <optional>
 #include <span>
