@@ -38,6 +38,7 @@ void Simulation::set_breakage(BreakageSetup b) {
   breakage_ = std::move(b);
   breakage_active_ = breakage_configured();
   strengths_drawn_ = false;
+  floor_valid_ = false;
 }
 
 void Simulation::accumulate_needs(std::uint32_t needs) {
@@ -93,11 +94,33 @@ void Simulation::check_breakage(detail::Lap& lap) {
     strengths_drawn_ = true;
     fragments_present_ = std::any_of(particles.generation.begin(), particles.generation.end(),
                                      [](std::uint16_t g) { return g > 0; });
+    floor_valid_ = false;
+  }
+  if (!floor_valid_) {
+    force_floor_ = crit.force_floor(particles);
+    floor_valid_ = true;
+  }
+  // The step's largest normal force: the pair pass found the pairs' part.
+  double fmax = max_fn_pass_;
+  for (const auto& b : boundaries_)
+    for (std::size_t k = 0; k < b.contacts.size(); ++k)
+      fmax = std::max(fmax, b.contacts.force[k].dot(b.contacts.normal[k]));
+  max_fn_last_ = fmax;
+  failing_.clear();
+  if (!armed_) {
+    // Nothing was kept to break with: if the force has reached the floor, the
+    // next step (armed by this force) makes the check.
+    max_fn_.clear();
+    stress_.clear();
+    if (fmax >= force_floor_) ++totals_.deferred_checks;
+    lap(phase_.criteria);
+    return;
   }
   const std::uint32_t needs = crit.needs();
   accumulate_needs(needs);
-  failing_.clear();
-  crit.select(BreakageView{particles, max_fn_, stress_, time_}, failing_);
+  // Under the floor select would find nobody.
+  if (!(force_floor_ > 0) || fmax >= force_floor_)
+    crit.select(BreakageView{particles, max_fn_, stress_, time_}, failing_);
   // Fixed particles are boundary pieces, never grains.
   const double min_age = breakage_.min_age;
   std::erase_if(failing_, [&](const FailingParticle& f) {
@@ -143,6 +166,9 @@ void Simulation::drop_pairs_of(Index i, double& elastic) {
 
 std::size_t Simulation::break_particles(std::span<const FailingParticle> which) {
   if (!breakage_configured()) throw std::logic_error("break_particles without a breakage setup");
+  if (!pair_torques_valid_)
+    throw std::logic_error("break_particles: the last force pass kept no per-pair data (far below the criterion's "
+                           "force floor); set BreakageSetup::always_armed to break particles from outside");
   if (neighbors.builds() == 0) ensure_neighbors();
   Layout& layout = *breakage_.layout;
   const Relaxation rel = layout.relaxation();

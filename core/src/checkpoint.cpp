@@ -41,7 +41,10 @@ void Reader::raw(void* p, std::size_t n) {
 }  // namespace ckpt
 
 namespace {
-constexpr std::uint64_t kKernelMagic = 0x314c4e524b4d5246ULL;  // "FRMKRNL1"
+// 2 adds the last step's largest contact force and the deferred checks; a
+// version 1 state loads with the next step armed (as the old kernel was).
+constexpr std::uint64_t kKernelMagicV1 = 0x314c4e524b4d5246ULL;  // "FRMKRNL1"
+constexpr std::uint64_t kKernelMagic = 0x324c4e524b4d5246ULL;    // "FRMKRNL2"
 constexpr std::uint64_t kKernelEnd = 0x20444e454c4e524bULL;    // "KRNLEND "
 }  // namespace
 
@@ -66,6 +69,8 @@ void Simulation::save_state(ckpt::Writer& w) const {
   w.put(t.removed);
   w.put(t.volume_removed);
   w.put(t.mass_removed);
+  w.put(t.deferred_checks);
+  w.put(max_fn_last_);
   const Particles& p = particles;
   w.put(p.next_id());
   w.put(p.pos);
@@ -107,7 +112,8 @@ void Simulation::save_state(ckpt::Writer& w) const {
 }
 
 void Simulation::load_state(ckpt::Reader& r) {
-  r.expect(kKernelMagic, "kernel magic word");
+  const auto magic = r.get<std::uint64_t>();
+  if (magic != kKernelMagic && magic != kKernelMagicV1) r.fail("bad kernel magic word (neither FRMKRNL2 nor FRMKRNL1)");
   time_ = r.get<double>();
   step_ = r.get<std::uint64_t>();
   dt_ = r.get<double>();
@@ -127,6 +133,8 @@ void Simulation::load_state(ckpt::Reader& r) {
   t.removed = r.get<std::uint64_t>();
   t.volume_removed = r.get<double>();
   t.mass_removed = r.get<double>();
+  t.deferred_checks = magic == kKernelMagic ? r.get<std::uint64_t>() : 0;
+  max_fn_last_ = magic == kKernelMagic ? r.get<double>() : std::numeric_limits<double>::infinity();
   const Id next = r.get<Id>();
   Particles q;
   r.get(q.pos);
@@ -212,6 +220,8 @@ void Simulation::load_state(ckpt::Reader& r) {
   pair_fn_.assign(neighbors.size(), 0.0);
   pair_ft_.assign(neighbors.size(), 0.0);
   pair_forces_valid_ = false;
+  pair_torques_valid_ = false;
+  floor_valid_ = false;
   for (auto& b : boundaries_) b.contacts.clear();
   events_.clear();
   engulfed_.clear();

@@ -660,8 +660,8 @@ SpecimenRow row_from_bits(const nlohmann::json& a) {
 }
 
 nlohmann::json totals_json(const BreakageTotals& t) {
-  return {t.events, t.local_steps, t.volume_lost, t.mass_lost, t.energy_injected, t.removed, t.volume_removed,
-          t.mass_removed};
+  return {t.events,  t.local_steps,    t.volume_lost,  t.mass_lost,      t.energy_injected,
+          t.removed, t.volume_removed, t.mass_removed, t.deferred_checks};
 }
 BreakageTotals totals_from(const nlohmann::json& j) {
   BreakageTotals t;
@@ -673,6 +673,7 @@ BreakageTotals totals_from(const nlohmann::json& j) {
   t.removed = j.at(5).get<std::uint64_t>();
   t.volume_removed = j.at(6).get<double>();
   t.mass_removed = j.at(7).get<double>();
+  if (j.size() > 8) t.deferred_checks = j.at(8).get<std::uint64_t>();  // absent before the force floor
   return t;
 }
 
@@ -1286,6 +1287,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                            {"mass_loss_fraction", out.initial_mass() > 0 ? bt.mass_lost / out.initial_mass() : 0.0},
                            {"energy_injected", bt.energy_injected},
                            {"local_steps", bt.local_steps},
+                           {"deferred_checks", bt.deferred_checks},
                            {"min_radius", sim->particles.min_radius()},
                            {"events_file", "events.csv"}};
     if (const auto& e = out.first_event()) {

@@ -69,6 +69,7 @@ Index Simulation::add_particle(const ParticleInit& p) {
     b.facet.push_back(0);
   }
   dirty_ = true;
+  floor_valid_ = false;
   return i;
 }
 
@@ -80,11 +81,13 @@ void Simulation::remove_particle(Index i) {
     b.facet[i] = b.facet.back(); b.facet.pop_back();
   }
   dirty_ = true;
+  floor_valid_ = false;
 }
 
 void Simulation::particles_changed() {
   resize_wall_history();
   dirty_ = true;
+  floor_valid_ = false;
 }
 
 void Simulation::update_dt() {
@@ -225,19 +228,33 @@ void Simulation::compute_forces(detail::Lap& lap) {
   lap(phase_.integrate);
   const bool rolling = settings_.material.rolling_friction > 0;
   const bool parallel = settings_.threads > 1 && neighbors.size() >= settings_.parallel_min_pairs;
+  // Far below the criterion's force floor (the last step's largest force under
+  // half of it) nothing can break: the pass keeps only its largest force.
+  armed_ = breakage_active_ && (breakage_.always_armed || !floor_valid_ || !(force_floor_ > 0) ||
+                                max_fn_last_ >= 0.5 * force_floor_);
   // A criterion of the largest normal force gets it from the pair pass itself
   // (one pass over the pairs less per step); walls are added in accumulate_needs.
-  max_fn_in_pairs_ = breakage_active_ && (breakage_.criterion->needs() & kNeedMaxNormalForce);
+  max_fn_in_pairs_ = armed_ && (breakage_.criterion->needs() & kNeedMaxNormalForce);
   if (max_fn_in_pairs_) max_fn_.assign(n, 0.0);
-  if (rolling) {
-    parallel ? pair_forces<true, true, false>()
-    : breakage_active_ ? pair_forces<true, false, true>()
-                       : pair_forces<true, false, false>();
-  } else {
-    parallel ? pair_forces<false, true, false>()
-    : breakage_active_ ? pair_forces<false, false, true>()
-                       : pair_forces<false, false, false>();
-  }
+  // Without fragments find_engulfed does not look; if this pass makes the
+  // first ones, it scans all pairs anyway (broke_this_pass_). Before the
+  // strengths are drawn fragments_present_ is not known yet.
+  count_deep_ = breakage_active_ && breakage_.remove_engulfed && (fragments_present_ || !strengths_drawn_);
+  // One thread: breakage bookkeeping if armed or fragments are present; the
+  // largest force only if breakage is on; else the plain pass.
+  const PairBook book = parallel ? PairBook::kFull
+                        : armed_ || count_deep_ ? PairBook::kFull
+                        : breakage_active_ ? PairBook::kMaxOnly
+                                           : PairBook::kNone;
+  auto pass = [&]<bool kRolling>() {
+    if (parallel) return pair_forces<kRolling, true, PairBook::kFull>();
+    switch (book) {
+      case PairBook::kFull: return pair_forces<kRolling, false, PairBook::kFull>();
+      case PairBook::kMaxOnly: return pair_forces<kRolling, false, PairBook::kMaxOnly>();
+      case PairBook::kNone: return pair_forces<kRolling, false, PairBook::kNone>();
+    }
+  };
+  rolling ? pass.template operator()<true>() : pass.template operator()<false>();
   lap(phase_.pairs);
   wall_forces();
   lap(phase_.walls);
@@ -265,19 +282,19 @@ void Simulation::compute_forces(detail::Lap& lap) {
 // both particles in pair order; with several, results go to per-pair buffers
 // and each particle sums its pairs in ascending pair order, which is the same
 // order, so the answer is bit-identical whatever the thread count.
-// kBreakage (one thread, breakage on): also gather each particle's largest
-// normal force if the criterion asks, and count the pairs deep enough for an
-// engulfed fragment (centre inside the other grain), so that find_engulfed
-// need not scan the pairs when there is none. Compiled out without breakage;
-// the threaded path does the same at run time.
-template <bool kRolling, bool kParallel, bool kBreakage>
+// kBook, with breakage on: kMaxOnly finds the pass's largest normal force
+// (for the criterion's floor); kFull also gathers each particle's largest if
+// the criterion asks, and counts the pairs deep enough for an engulfed
+// fragment (centre inside the other grain), so that find_engulfed need not
+// scan the pairs when there is none. The threaded path is always kFull.
+template <bool kRolling, bool kParallel, Simulation::PairBook kBook>
 void Simulation::pair_forces() {
   const std::size_t np = neighbors.size();
   pair_fn_.resize(np);
   pair_ft_.resize(np);
   // Breakage takes a parent's contacts back off its neighbours: it needs every
   // pair's force and torques.
-  const bool torques = kParallel || breakage_active_;
+  const bool torques = kParallel || armed_;
   const bool store = torques || record_pair_forces_;
   if (store) pair_f_.resize(np);
   if (torques) {
@@ -285,6 +302,7 @@ void Simulation::pair_forces() {
     pair_tj_.resize(np);
   }
   pair_forces_valid_ = store;
+  pair_torques_valid_ = torques;
   const Index* pi = neighbors.pi.data();
   const Index* pj = neighbors.pj.data();
   Vec3* shear = neighbors.shear.data();
@@ -301,10 +319,12 @@ void Simulation::pair_forces() {
   const ContactConstants c = law_;
   const double dt = dt_;
   double* mf = max_fn_in_pairs_ ? max_fn_.data() : nullptr;
-  const bool count_deep = breakage_active_ && breakage_.remove_engulfed;  // fragments_present_ may be set later in this pass
+  const bool count_deep = count_deep_;
   std::size_t deep = 0;
+  double fn_max = 0;
 
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel) reduction(+ : deep)
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel) reduction(+ : deep) \
+    reduction(max : fn_max)
   for (std::size_t k = 0; k < np; ++k) {
     const Index i = pi[k], j = pj[k];
     ContactResult res;
@@ -317,7 +337,9 @@ void Simulation::pair_forces() {
       continue;  // the gather skips pairs that do not touch: their buffers stay stale
     }
     touching[k] = 1;
-    if (kBreakage || (kParallel && count_deep)) deep += dist < std::max(st.r[i], st.r[j]);
+    if constexpr (kBook == PairBook::kFull)
+      if (count_deep) deep += dist < std::max(st.r[i], st.r[j]);
+    if constexpr (kBook != PairBook::kNone) fn_max = std::max(fn_max, res.fn);
     fnv[k] = res.fn;
     ftv[k] = (res.force + res.fn * nrm).norm();
     if constexpr (kParallel) {
@@ -334,13 +356,14 @@ void Simulation::pair_forces() {
       f[j] -= res.force;
       t[i] += res.torque_i;
       t[j] += res.torque_j;
-      if (kBreakage && mf) {
+      if (kBook == PairBook::kFull && mf) {
         mf[i] = std::max(mf[i], res.fn);
         mf[j] = std::max(mf[j], res.fn);
       }
     }
   }
   deep_pairs_ = deep;
+  max_fn_pass_ = fn_max;
   if constexpr (kParallel) {
     const std::size_t n = particles.size();
     const std::uint32_t* off = neighbors.inc_offset.data();

@@ -8,8 +8,13 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 #include <set>
 #include <utility>
@@ -30,6 +35,11 @@ std::shared_ptr<Criterion> criterion(const std::string& type, const std::string&
   return reg.make_criterion(type, config::validate(YAML::Load(yaml), info.params, "<test>", type));
 }
 
+// A strength no particle reaches: the tests choose who breaks.
+constexpr const char* kUnbreakable = "{sigma_lim_0: 1e30 Pa}";
+// Grains that break in a loaded lattice; their fragments (< 1.3 mm) do not.
+constexpr const char* kWeak = "{sigma_lim_0: 2 MPa, weibull_modulus: 3, d_lim: 1.3 mm}";
+
 BreakageSetup setup(const std::string& lay, const std::string& lay_yaml = "{}",
                     const std::string& crit_yaml = "{}") {
   BreakageSetup b;
@@ -38,6 +48,9 @@ BreakageSetup setup(const std::string& lay, const std::string& lay_yaml = "{}",
   b.criterion_name = "max_contact_force";
   b.layout_name = lay;
   b.seed = 7;
+  // Far below the force floor the kernel keeps nothing to break with: tests
+  // that choose who breaks ask it to.
+  b.always_armed = crit_yaml == kUnbreakable;
   return b;
 }
 
@@ -101,10 +114,6 @@ std::set<std::pair<Id, Id>> listed_pairs(const Simulation& sim) {
   return s;
 }
 
-// A strength no particle reaches: the tests choose who breaks.
-constexpr const char* kUnbreakable = "{sigma_lim_0: 1e30 Pa}";
-// Grains that break in a loaded lattice; their fragments (< 1.3 mm) do not.
-constexpr const char* kWeak = "{sigma_lim_0: 2 MPa, weibull_modulus: 3, d_lim: 1.3 mm}";
 
 }  // namespace
 
@@ -335,6 +344,137 @@ TEST(Breakage, OneAndTwoThreadsAgreeBitForBit) {
   for (std::size_t i = 0; i < pos[0].size(); ++i) ASSERT_EQ(pos[0][i], pos[1][i]) << i;
 }
 
+
+// The force floor (Criterion::force_floor): a lattice of touching 1 mm
+// spheres pressed by a platen at 0.1 m/s, forces ramping from zero past the
+// weakest grains' F' (2 MPa x pi R^2 sin^2 30 deg = 1.57 N characteristic).
+void pressed_lattice(Simulation& sim, bool always_armed) {
+  sim.set_gravity(Vec3::Zero());
+  const double a = kLattice, R = 7e-3;  // clear of the corner grains (5.66 mm + 1 mm)
+  sim.add_boundary("floor", test::make_boundary("platen", "{point: [0, 0, -1.05 mm]}"));
+  auto top = test::make_boundary("platen", fmt::format("{{point: [0, 0, {} m], normal: [0, 0, -1]}}", 3 * a + 1.05e-3));
+  top->control(test::controls("platen", "{mode: velocity, velocity: 0.1 m/s}"));
+  sim.add_boundary("top", top);
+  sim.add_boundary("wall", test::make_boundary("cylinder", fmt::format("{{radius: {} m}}", R)));
+  for (int z = 0; z < 4; ++z)
+    for (int y = 0; y < 5; ++y)
+      for (int x = 0; x < 5; ++x) sim.add_particle(test::sphere(Vec3(a * (x - 2), a * (y - 2), a * z), 1e-3));
+  BreakageSetup b = setup("expansion", "{}", kWeak);
+  b.always_armed = always_armed;
+  sim.set_breakage(b);
+  sim.init();
+}
+
+// Until half the floor no per-pair data is kept and nothing is selected;
+// from there on the steps are armed, so the run is bit-identical to one that
+// keeps everything every step, and no check was deferred.
+TEST(Breakage, ForceFloorSkipsWorkAndChangesNoBitWhereForcesRamp) {
+  std::vector<Vec3> pos[2];
+  std::uint64_t events[2] = {0, 0}, deferred[2] = {9, 9};
+  int unarmed_steps = 0, steps_to_first = -1;
+  for (int armed = 0; armed < 2; ++armed) {
+    Simulation sim;
+    pressed_lattice(sim, armed == 1);
+    for (int s = 0; s < 3000; ++s) {
+      sim.step();
+      if (armed == 1 || steps_to_first >= 0) continue;
+      if (sim.breakage_totals().events > 0) steps_to_first = s;
+      else if (sim.max_normal_force().empty()) ++unarmed_steps;
+    }
+    events[armed] = sim.breakage_totals().events;
+    deferred[armed] = sim.breakage_totals().deferred_checks;
+    for (std::size_t i = 0; i < sim.particles.size(); ++i) pos[armed].push_back(sim.particles.pos[i]);
+  }
+  ASSERT_GT(events[0], 0u);
+  EXPECT_EQ(events[0], events[1]);
+  EXPECT_EQ(deferred[0], 0u);
+  EXPECT_EQ(deferred[1], 0u);
+  // The approach and most of the loading ran unarmed.
+  EXPECT_GT(unarmed_steps, steps_to_first / 2) << "first event at step " << steps_to_first;
+  EXPECT_LT(unarmed_steps, steps_to_first) << "armed before the first event";
+  ASSERT_EQ(pos[0].size(), pos[1].size());
+  for (std::size_t i = 0; i < pos[0].size(); ++i) ASSERT_EQ(pos[0][i], pos[1][i]) << i;
+  std::printf("[ measured ] %llu events; %d of the %d steps before the first ran without per-pair data\n",
+              static_cast<unsigned long long>(events[0]), unarmed_steps, steps_to_first);
+}
+
+// A kernel state saved before the force floor (version 1: no last largest
+// force, no deferred count) still loads, and continues as the same state saved
+// now does (it starts armed, which changes nothing where forces ramp).
+TEST(Breakage, KernelStateOfVersion1StillLoads) {
+  Simulation sim;
+  pressed_lattice(sim, false);
+  // Loaded, none near failure yet; a state is saved right after a neighbour build.
+  for (int s = 0; s < 300 || !sim.checkpointable(); ++s) sim.step();
+  ASSERT_EQ(sim.breakage_totals().events, 0u);
+  ckpt::Writer w;
+  sim.save_state(w);
+  std::string v2 = w.bytes(), v1 = v2;
+  // magic, 5 doubles and 3 counters, 2 flags, 8 totals; then the two words v1 has not.
+  const std::size_t at = 8 + 8 * 8 + 2 + 8 * 8;
+  v1.erase(at, 16);
+  const std::uint64_t magic1 = 0x314c4e524b4d5246ULL;  // "FRMKRNL1"
+  std::memcpy(v1.data(), &magic1, 8);
+  const auto dir = std::filesystem::temp_directory_path() / ("frmdem_kernel_v1_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  std::vector<Vec3> pos[2];
+  for (int k = 0; k < 2; ++k) {
+    const auto file = dir / (k == 0 ? "v1.bin" : "v2.bin");
+    std::ofstream(file, std::ios::binary) << (k == 0 ? v1 : v2);
+    Simulation again;
+    pressed_lattice(again, false);
+    ckpt::Reader r(file);
+    again.load_state(r);
+    EXPECT_EQ(again.step_count(), sim.step_count());
+    for (int s = 0; s < 1000; ++s) again.step();
+    EXPECT_GT(again.breakage_totals().events, 0u);
+    for (std::size_t i = 0; i < again.particles.size(); ++i) pos[k].push_back(again.particles.pos[i]);
+  }
+  std::filesystem::remove_all(dir);
+  ASSERT_EQ(pos[0].size(), pos[1].size());
+  for (std::size_t i = 0; i < pos[0].size(); ++i) ASSERT_EQ(pos[0][i], pos[1][i]) << i;
+}
+
+// A force that jumps from zero past the floor in one step (a 1 m/s impact on
+// grains of 1 Pa strength) is acted on one step late, and counted.
+TEST(Breakage, ForceFloorDefersAJumpPastItByOneStep) {
+  std::uint64_t event_step[2] = {0, 0}, deferred[2] = {9, 9};
+  for (int armed = 0; armed < 2; ++armed) {
+    Simulation sim;
+    sim.set_gravity(Vec3::Zero());
+    sim.add_particle(test::sphere(Vec3::Zero(), 1e-3));
+    sim.add_particle(test::sphere(Vec3(2.001e-3, 0, 0), 1e-3, Vec3(-1, 0, 0)));
+    BreakageSetup b = setup("dfm", "{}", "{sigma_lim_0: 1 Pa}");
+    b.always_armed = armed == 1;
+    sim.set_breakage(b);
+    sim.init();
+    for (int s = 0; s < 2000 && sim.breakage_totals().events == 0; ++s) {
+      sim.step();
+      if (!sim.breakage_events().empty()) event_step[armed] = sim.breakage_events().front().step;
+    }
+    ASSERT_GT(sim.breakage_totals().events, 0u);
+    deferred[armed] = sim.breakage_totals().deferred_checks;
+  }
+  EXPECT_EQ(deferred[0], 1u);
+  EXPECT_EQ(deferred[1], 0u);
+  EXPECT_EQ(event_step[0], event_step[1] + 1);
+}
+
+// Far below the floor a caller cannot break particles: nothing was kept to
+// take their contacts off the neighbours with, and the kernel says so.
+TEST(Breakage, BreakingFromOutsideFarBelowTheFloorIsRefused) {
+  Simulation sim;
+  fill(sim, 5, 4);
+  BreakageSetup b = setup("dfm", "{}", kUnbreakable);
+  b.always_armed = false;
+  sim.set_breakage(b);
+  sim.init();
+  sim.step();
+  sim.step();
+  EXPECT_TRUE(sim.max_normal_force().empty());
+  const std::vector<FailingParticle> which = {{0, 1, 1}};
+  EXPECT_THROW(sim.break_particles(which), std::logic_error);
+}
 
 // An event's cost must not grow with the specimen: the same breakage in a
 // lattice of ~3 000 and of ~30 000 spheres (expansion, the costliest layout).

@@ -212,6 +212,48 @@ TEST(MaxContactForce, SelectsAtSigmaLimTimesContactArea) {
   }
 }
 
+// The force floor is the weakest eligible grain's F' (not the smaller one
+// below d_lim, not the unbreakable one): no grain fails under it, and the
+// weakest fails at it, bit for bit as select decides.
+TEST(MaxContactForce, ForceFloorIsTheWeakestEligibleGrainsLimit) {
+  auto c = make_criterion("{theta_0: 20 deg, d_lim: 0.5 mm}");
+  Particles p;
+  const double radii[] = {1e-3, 0.8e-3, 0.6e-3, 0.6e-3, 0.2e-3, 1e-3, 0.9e-3};
+  for (double r : radii) {
+    ParticleInit pi;
+    pi.radius = r;
+    pi.density = 2790;
+    p.add(pi);
+  }
+  p.flags[5] |= kFlagUnbreakable;
+  c->assign_strength(p, all(p), 5);
+  p.strength[5] = 1;  // unbreakable: its tiny limit must not count
+
+  const double s2 = std::pow(std::sin(20.0 * std::numbers::pi / 180.0), 2);
+  double weakest = 1e300;
+  Index which = kNoIndex;
+  for (Index i = 0; i < p.size(); ++i) {
+    if (i == 4 || i == 5) continue;  // below d_lim, unbreakable
+    const double t = p.strength[i] * std::numbers::pi * p.radius[i] * p.radius[i] * s2;
+    if (t < weakest) weakest = t, which = i;
+  }
+  const double floor = c->force_floor(p);
+  EXPECT_NEAR(floor / weakest, 1.0, 1e-12);
+
+  std::vector<double> f(p.size(), std::nextafter(floor, 0.0));
+  std::vector<FailingParticle> out;
+  c->select(BreakageView{p, f, {}, 0.0}, out);
+  EXPECT_TRUE(out.empty()) << "a grain failed under the floor";
+  f.assign(p.size(), floor);
+  c->select(BreakageView{p, f, {}, 0.0}, out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].index, which);
+
+  // No eligible grain: nothing can fail, the floor is infinite.
+  for (Index i = 0; i < p.size(); ++i) p.flags[i] |= kFlagUnbreakable;
+  EXPECT_TRUE(std::isinf(c->force_floor(p)));
+}
+
 TEST(MaxContactForce, DefaultDlimIsAFractionOfTheSmallestInitialDiameter) {
   auto c = make_criterion("{}");  // d_lim 0: 0.25 x smallest diameter at the first assignment
   Particles p;

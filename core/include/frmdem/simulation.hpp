@@ -10,6 +10,7 @@
 #include <frmdem/plugin/criterion.hpp>
 #include <frmdem/plugin/layout.hpp>
 
+#include <limits>
 #include <memory>
 #include <optional>
 #include <span>
@@ -62,6 +63,10 @@ struct BreakageSetup {
   // is pressed into them by the chain it sits in) is removed as fines before
   // the next force pass; its volume and mass are booked as a removal record.
   bool remove_engulfed = true;
+  // Keep the per-pair data and the largest force per particle every step,
+  // even when the criterion's force floor is far (for callers that break
+  // particles themselves with break_particles).
+  bool always_armed = false;
 };
 
 // Wall-clock seconds spent in each part of step(), summed since the start of
@@ -110,6 +115,9 @@ struct BreakageTotals {
   // and mass are in volume_lost and mass_lost too).
   std::uint64_t removed = 0;
   double volume_removed = 0, mass_removed = 0;
+  // Steps whose largest contact force jumped from under half the criterion's
+  // force floor to over it: their check was made one step later.
+  std::uint64_t deferred_checks = 0;
 };
 
 class Simulation {
@@ -196,9 +204,11 @@ class Simulation {
   void set_breakage_totals(const BreakageTotals& t) { totals_ = t; }
   // Replaces these particles by their layout's daughters now, with local
   // neighbour and force updates (the force pass calls it; tests may too, right
-  // after a force pass). Returns the number of events.
+  // after a force pass that kept its per-pair data: see always_armed). Returns
+  // the number of events.
   std::size_t break_particles(std::span<const FailingParticle> which);
-  // What the criterion asked for, from the last force pass (empty otherwise).
+  // What the criterion asked for, from the last force pass (empty otherwise,
+  // and empty in a step far below the force floor).
   const std::vector<double>& max_normal_force() const { return max_fn_; }
   const std::vector<Mat3>& particle_stress() const { return stress_; }
 
@@ -258,7 +268,9 @@ class Simulation {
   void local_energy(std::span<const Index> which, double& kinetic, double& elastic);
   void fit_pair_arrays();
   void pairs_touching(std::span<const Index> which, std::vector<std::uint32_t>& out) const;
-  template <bool kRolling, bool kParallel, bool kBreakage>
+  // What the pair pass keeps for breakage (see pair_forces).
+  enum class PairBook { kNone, kMaxOnly, kFull };
+  template <bool kRolling, bool kParallel, PairBook kBook>
   void pair_forces();
   void wall_forces();
   void local_damping();
@@ -281,6 +293,12 @@ class Simulation {
   // whether parents broke since (their daughters' pairs were not counted).
   std::size_t deep_pairs_ = 0;
   bool broke_this_pass_ = false;
+  // The criterion's force floor (valid until particles change), this step's
+  // largest normal contact force (pairs, then walls) and the last step's, and
+  // whether this step keeps per-pair data for breakage ("armed").
+  double force_floor_ = 0, max_fn_pass_ = 0, max_fn_last_ = std::numeric_limits<double>::infinity();
+  bool floor_valid_ = false, armed_ = true, pair_torques_valid_ = false;
+  bool count_deep_ = false;  // this pass counts the deep pairs (fragments may be engulfed)
   std::uint64_t rebuilds_since_sort_ = 0;
   std::uint64_t built_at_step_ = UINT64_MAX;  // step of the last neighbour build
   // Per-pair results (threaded path) and magnitudes (both paths).

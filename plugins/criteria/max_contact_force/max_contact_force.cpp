@@ -20,7 +20,9 @@
 
 #include <frmdem/plugin/plugin.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -82,16 +84,29 @@ class MaxContactForce final : public Criterion {
     if (view.max_normal_force.size() < p.size()) return;  // the kernel did not accumulate forces
     const double* fmax = view.max_normal_force.data();
     for (Index i = 0; i < p.size(); ++i) {
-      const double r = p.radius[i];
-      const double area = std::numbers::pi * r * r * sin_theta_ * sin_theta_;  // Eq. 4
-      const double threshold = p.strength[i] * area;                          // Eq. 7: F' = sigma_lim A_f
+      const double t = threshold(p, i);
       // The force test first: it rejects nearly every grain, and it is the cheap one.
-      if (fmax[i] < threshold || !weibull_.eligible(p, i)) continue;
-      out.push_back({i, fmax[i], threshold});
+      if (fmax[i] < t || !weibull_.eligible(p, i)) continue;
+      out.push_back({i, fmax[i], t});
     }
   }
 
+  // The weakest eligible grain's F': the same expression as select, so that a
+  // force under it fails nobody, bit for bit.
+  double force_floor(const Particles& p) const override {
+    double floor = std::numeric_limits<double>::infinity();
+    for (Index i = 0; i < p.size(); ++i)
+      if (weibull_.eligible(p, i)) floor = std::min(floor, threshold(p, i));
+    return floor;
+  }
+
  private:
+  double threshold(const Particles& p, Index i) const {
+    const double r = p.radius[i];
+    const double area = std::numbers::pi * r * r * sin_theta_ * sin_theta_;  // Eq. 4
+    return p.strength[i] * area;                                             // Eq. 7: F' = sigma_lim A_f
+  }
+
   criteria::WeibullStrength weibull_;
   double sin_theta_;
 };

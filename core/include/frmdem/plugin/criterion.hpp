@@ -37,6 +37,15 @@ class Criterion {
   virtual void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) = 0;
   // Appends the particles that fail now; never those flagged kFlagUnbreakable.
   virtual void select(const BreakageView& view, std::vector<FailingParticle>& out) = 0;
+  // A normal contact force below which no particle of p can fail (0: no such
+  // bound, select runs every step). While a step's largest contact force stays
+  // under half of it the kernel keeps no per-pair data and calls no select;
+  // a force that jumps past it from there is acted on one step later. Asked
+  // again whenever particles are added, removed or given strengths.
+  virtual double force_floor(const Particles& p) const {
+    (void)p;
+    return 0;
+  }
   // Restart support: state fixed during the run (e.g. a comminution limit
   // taken from the first particles given a strength), to continue exactly.
   virtual YAML::Node save() const { return {}; }
