@@ -49,6 +49,18 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
+// Grains of these radii at the origin (select and the floor look at sizes only).
+Particles of_radii(std::initializer_list<double> radii) {
+  Particles p;
+  for (double r : radii) {
+    ParticleInit pi;
+    pi.radius = r;
+    pi.density = 2790;
+    p.add(pi);
+  }
+  return p;
+}
+
 constexpr double kSigma0 = 500e6, kD0 = 2e-3, kM = 10;
 
 }  // namespace
@@ -175,14 +187,7 @@ TEST(MaxContactForce, StrengthDependsOnlyOnSeedAndId) {
 
 TEST(MaxContactForce, SelectsAtSigmaLimTimesContactArea) {
   auto c = make_criterion("{theta_0: 20 deg, d_lim: 0.5 mm}");
-  Particles p;
-  const double radii[] = {1e-3, 1e-3, 0.6e-3, 0.6e-3, 0.2e-3, 1e-3};
-  for (double r : radii) {
-    ParticleInit pi;
-    pi.radius = r;
-    pi.density = 2790;
-    p.add(pi);
-  }
+  Particles p = of_radii({1e-3, 1e-3, 0.6e-3, 0.6e-3, 0.2e-3, 1e-3});
   p.flags[5] |= kFlagUnbreakable;
   c->assign_strength(p, all(p), 99);
 
@@ -217,14 +222,7 @@ TEST(MaxContactForce, SelectsAtSigmaLimTimesContactArea) {
 // weakest fails at it, bit for bit as select decides.
 TEST(MaxContactForce, ForceFloorIsTheWeakestEligibleGrainsLimit) {
   auto c = make_criterion("{theta_0: 20 deg, d_lim: 0.5 mm}");
-  Particles p;
-  const double radii[] = {1e-3, 0.8e-3, 0.6e-3, 0.6e-3, 0.2e-3, 1e-3, 0.9e-3};
-  for (double r : radii) {
-    ParticleInit pi;
-    pi.radius = r;
-    pi.density = 2790;
-    p.add(pi);
-  }
+  Particles p = of_radii({1e-3, 0.8e-3, 0.6e-3, 0.6e-3, 0.2e-3, 1e-3, 0.9e-3});
   p.flags[5] |= kFlagUnbreakable;
   c->assign_strength(p, all(p), 5);
   p.strength[5] = 1;  // unbreakable: its tiny limit must not count
