@@ -316,7 +316,7 @@ void NeighborList::build(const Particles& p) {
   // --- candidate search: own level (half stencil) + every coarser level ----------------
   int nthreads = 1;
 #ifdef _OPENMP
-  if (n >= kParallelThreshold) nthreads = std::max(1, omp_get_max_threads());
+  if (n >= kParallelThreshold) nthreads = threads_;
 #endif
   if (sc.thread_pairs.size() < std::size_t(nthreads)) sc.thread_pairs.resize(nthreads);
   const Sphere* S = sc.sorted.data();

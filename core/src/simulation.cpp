@@ -10,9 +10,15 @@
 
 namespace frmdem {
 
-Simulation::Simulation(const KernelSettings& s) : settings_(s) { set_material(s.material); }
+Simulation::Simulation(const KernelSettings& s) : settings_(s) {
+  set_material(s.material);
+  set_threads(s.threads);
+}
 
-void Simulation::set_threads(int n) { settings_.threads = std::max(1, n); }
+void Simulation::set_threads(int n) {
+  settings_.threads = std::max(1, n);
+  neighbors.set_threads(settings_.threads);
+}
 
 void Simulation::set_material(const Material& m) {
   settings_.material = m;

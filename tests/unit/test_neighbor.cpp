@@ -381,6 +381,35 @@ double best_build_ms(NeighborList& nl, const Particles& p, int reps) {
   return best;
 }
 
+// The candidate search runs on the owner's thread count (Simulation passes
+// its own; OpenMP's default would give a one-thread run every core): one and
+// two threads build the same arrays, history included.
+TEST(NeighborThreads, OneAndTwoThreadsBuildTheSameList) {
+  std::mt19937_64 rng(17);
+  Particles p;
+  add_random_particles(p, 12000, 12.0, 0.6, rng);
+  NeighborList one(0.2 * kR0), two(0.2 * kR0);
+  EXPECT_EQ(one.threads(), 1);
+  two.set_threads(2);
+  EXPECT_EQ(two.threads(), 2);
+  for (int round = 0; round < 2; ++round) {
+    one.build(p);
+    two.build(p);
+    ASSERT_GT(one.size(), p.size());
+    EXPECT_EQ(one.pi, two.pi);
+    EXPECT_EQ(one.pj, two.pj);
+    EXPECT_EQ(one.inc, two.inc);
+    EXPECT_EQ(one.shear, two.shear);
+    EXPECT_EQ(one.locality_order(), two.locality_order());
+    // History to carry into the second round, then a shuffle of positions.
+    for (std::size_t k = 0; k < one.size(); ++k) {
+      one.shear[k] = two.shear[k] = shear_for(p.id[one.pi[k]], p.id[one.pj[k]]);
+      one.touching[k] = two.touching[k] = 1;
+    }
+    for (std::size_t i = 0; i < p.size(); i += 3) p.pos[i] += Vec3(0.3, -0.2, 0.1) * kR0;
+  }
+}
+
 TEST(NeighborScaling, FourTimesTheParticlesCostsLessThanSixTimesTheTime) {
   std::mt19937_64 rng(11);
   Particles small, large;

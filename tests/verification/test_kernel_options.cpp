@@ -134,3 +134,17 @@ TEST(Health, NonFiniteStateAndEscapedParticlesAreDiagnosed) {
   ASSERT_TRUE(bad.has_value());
   EXPECT_NE(bad->what.find("particle 0 has a non-finite state"), std::string::npos) << bad->what;
 }
+
+// The run's thread count reaches the neighbour build: --threads 1 next to
+// other runs must not wake a second thread there (it did, through OpenMP's
+// default, and spun at the build's barrier on a busy machine).
+TEST(Threads, TheNeighbourBuildUsesTheKernelsThreadCount) {
+  Simulation one;
+  EXPECT_EQ(one.neighbors.threads(), 1);
+  one.set_threads(2);
+  EXPECT_EQ(one.neighbors.threads(), 2);
+  KernelSettings ks;
+  ks.threads = 2;
+  Simulation two(ks);
+  EXPECT_EQ(two.neighbors.threads(), 2);
+}

@@ -25,6 +25,11 @@ class NeighborList {
 
   void set_skin(double skin) { skin_ = skin; }
   double skin() const { return skin_; }
+  // Threads of the candidate search in build() (from 4096 particles on; the
+  // list is the same with any count). The owner's count, not OpenMP's
+  // default: a one-thread run next to others must not wake a second thread.
+  void set_threads(int n) { threads_ = std::max(1, n); }
+  int threads() const { return threads_; }
 
   // Every pair with |x_i - x_j| < r_i + r_j + skin, each pair once.
   // Pairs that were in the previous list keep their `shear` (matched by ids,
@@ -90,6 +95,7 @@ class NeighborList {
 
  private:
   double skin_ = 0;
+  int threads_ = 1;
   double skin_at_build_ = 0;  // set_skin() after a build forces the next rebuild
   std::vector<Vec3> pos_at_build_;
   std::vector<double> radius_at_build_;
