@@ -183,16 +183,22 @@ void Simulation::step() {
   Vec3* x = particles.pos.data();
   Vec3* v = particles.vel.data();
   Vec3* w = particles.omega.data();
-  const Vec3* f = particles.force.data();
-  const Vec3* t = particles.torque.data();
+  Vec3* f = particles.force.data();
+  Vec3* t = particles.torque.data();
   const double* im = particles.inv_mass.data();
   const double* ii = particles.inv_inertia.data();
+  const double* m = particles.mass.data();
+  const Vec3 g = settings_.gravity;
   // Fixed particles have inv_mass = 0 and keep their (prescribed) velocity.
+  // The forces are used here for the last time: they start the next pass as
+  // gravity alone, in this loop rather than another pass over the particles.
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n > 20000)
   for (std::size_t i = 0; i < n; ++i) {
     v[i] += (h * im[i]) * f[i];
     w[i] += (h * ii[i]) * t[i];
     x[i] += dt * v[i];
+    f[i] = m[i] * g;
+    t[i].setZero();
   }
   lap(phase_.integrate);
   StepInfo info{time_, dt, step_};
@@ -206,32 +212,37 @@ void Simulation::step() {
   }
   ensure_neighbors();  // may re-sort the particles: take the array pointers again below
   lap(phase_.neighbors);
-  compute_forces(lap);
+  compute_forces(lap, /*reset=*/false);
   v = particles.vel.data();
   w = particles.omega.data();
-  f = particles.force.data();
-  t = particles.torque.data();
+  const Vec3* fc = particles.force.data();
+  const Vec3* tc = particles.torque.data();
   im = particles.inv_mass.data();
   ii = particles.inv_inertia.data();
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n > 20000)
-  for (std::size_t i = 0; i < n; ++i) {
-    v[i] += (h * im[i]) * f[i];
-    w[i] += (h * ii[i]) * t[i];
+  // Engulfed fragments removed above leave fewer particles; daughters born in
+  // this pass come after n and already have their full-step velocity.
+  const std::size_t n2 = std::min(n, particles.size());
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n2 > 20000)
+  for (std::size_t i = 0; i < n2; ++i) {
+    v[i] += (h * im[i]) * fc[i];
+    w[i] += (h * ii[i]) * tc[i];
   }
   lap(phase_.integrate);
 }
 
-void Simulation::compute_forces(detail::Lap& lap) {
+void Simulation::compute_forces(detail::Lap& lap, bool reset) {
   const std::size_t n = particles.size();
-  const Vec3 g = settings_.gravity;
-  Vec3* f = particles.force.data();
-  Vec3* t = particles.torque.data();
-  const double* m = particles.mass.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    f[i] = m[i] * g;
-    t[i].setZero();
+  if (reset) {
+    const Vec3 g = settings_.gravity;
+    Vec3* f = particles.force.data();
+    Vec3* t = particles.torque.data();
+    const double* m = particles.mass.data();
+    for (std::size_t i = 0; i < n; ++i) {
+      f[i] = m[i] * g;
+      t[i].setZero();
+    }
+    lap(phase_.integrate);
   }
-  lap(phase_.integrate);
   const bool rolling = settings_.material.rolling_friction > 0;
   const bool parallel = settings_.threads > 1 && neighbors.size() >= settings_.parallel_min_pairs;
   // Far below the criterion's force floor (the last step's largest force under

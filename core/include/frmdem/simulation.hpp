@@ -253,7 +253,8 @@ class Simulation {
     ContactConstants law;
   };
 
-  void compute_forces(detail::Lap& lap);
+  // reset: start from gravity alone (step() does it in its drift loop).
+  void compute_forces(detail::Lap& lap, bool reset = true);
   void accumulate_needs(std::uint32_t needs);
   void check_breakage(detail::Lap& lap);
   void find_engulfed();     // after the force pass: fragments pressed past their centre
