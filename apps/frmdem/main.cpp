@@ -96,6 +96,10 @@ int main(int argc, char** argv) {
   bool dry_run = false;
   campaign->add_flag("--quiet", quiet, "no progress lines");
   campaign->add_flag("--dry-run", dry_run, "write and validate the run files, run nothing");
+  bool compare_only = false;
+  campaign->add_flag("--compare-only", compare_only,
+                     "write comparison/ from the runs completed so far; write no run file, run nothing")
+      ->excludes("--dry-run");
 
   std::vector<std::string> plugin_dirs;
   auto* plugins = app.add_subcommand("plugins", "list every plugin found, with its parameters");
@@ -150,6 +154,7 @@ int main(int argc, char** argv) {
       opt.checkpoint_every = campaign_checkpoint;
       opt.quiet = quiet;
       opt.dry_run = dry_run;
+      opt.compare_only = compare_only;
       opt.frmdem_exe = fs::read_symlink("/proc/self/exe");  // each run is this same binary
       return run_campaign(spec, reg, opt);
     }

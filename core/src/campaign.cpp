@@ -241,8 +241,34 @@ YAML::Node campaign_run_file(const CampaignSpec& spec, const CampaignRun& run) {
   return n;
 }
 
+namespace {
+
+// comparison/ from whatever completed, then the figures by the Python tool,
+// when it and matplotlib are there; a run's numbers never depend on them, so
+// a failure of the figures is only a warning.
+void compare(const CampaignSpec& spec, const fs::path& dir) {
+  write_campaign_comparison(spec, dir);
+  const fs::path tool = fs::path(FRMDEM_TOOLS_DIR) / "campaign_plots.py";
+  if (fs::exists(tool)) {
+    const std::string cmd = fmt::format("/usr/bin/python3 '{}' '{}' --p-a {:.17g} --xi {:.17g} > '{}' 2>&1",
+                                        tool.string(), dir.string(), spec.p_a, spec.xi,
+                                        (dir / "comparison" / "plots.log").string());
+    if (shell(cmd) != 0)
+      fmt::print(stderr, "warning: figures not made: see {}\n", (dir / "comparison" / "plots.log").string());
+  }
+}
+
+}  // namespace
+
 int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const CampaignOptions& options) {
   const fs::path dir = options.out_dir.empty() ? fs::path("runs") / spec.file.stem() : options.out_dir;
+  if (options.compare_only) {
+    if (!fs::is_directory(dir / "runs"))
+      throw std::runtime_error("campaign folder " + dir.string() + " has no runs/ to compare");
+    compare(spec, dir);
+    if (!options.quiet) fmt::print("comparison written to {}\n", (dir / "comparison").string());
+    return 0;
+  }
   fs::create_directories(dir / "runs");
   struct Job {
     const CampaignRun* run;
@@ -328,17 +354,7 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
   std::signal(SIGINT, old_int);
   std::signal(SIGTERM, old_term);
   if (g_interrupted && !options.quiet) fmt::print("interrupted: no further run started\n");
-  write_campaign_comparison(spec, dir);
-  // Figures by the Python tool, when it and matplotlib are there; a run's
-  // numbers never depend on them, so a failure here is only a warning.
-  const fs::path tool = fs::path(FRMDEM_TOOLS_DIR) / "campaign_plots.py";
-  if (fs::exists(tool)) {
-    const std::string cmd = fmt::format("/usr/bin/python3 '{}' '{}' --p-a {:.17g} --xi {:.17g} > '{}' 2>&1",
-                                        tool.string(), dir.string(), spec.p_a, spec.xi,
-                                        (dir / "comparison" / "plots.log").string());
-    if (shell(cmd) != 0)
-      fmt::print(stderr, "warning: figures not made: see {}\n", (dir / "comparison" / "plots.log").string());
-  }
+  compare(spec, dir);
   bool all = true;
   for (const Job& j : jobs) all &= completed(j.folder);
   if (!options.quiet) fmt::print("comparison written to {}\n", (dir / "comparison").string());

@@ -137,7 +137,30 @@ TEST(Campaign, RunsTheMatrixComparesAndResumes) {
   EXPECT_EQ(fs::last_write_time(dir / "runs" / "dfm_200kPa" / "summary.json"), stamp);
   EXPECT_LT(second, 0.25 * first);
   std::printf("[ measured ] 4 runs, 2 at once: %.1f s; resumed with nothing to do: %.2f s\n", first, second);
+
+  // --compare-only: the comparison again from the runs as they are, no run
+  // file written (an edited one stays edited), nothing run.
+  const std::string table3 = slurp(dir / "comparison" / "table3.csv");
+  fs::remove_all(dir / "comparison");
+  const fs::path edited = dir / "runs" / "dfm_100kPa" / "run.yaml";
+  const std::string text = slurp(edited) + "# edited\n";
+  std::ofstream(edited) << text;
+  ASSERT_EQ(run("campaign tests/data/campaign/tiny_campaign.yaml --compare-only --quiet --out '" + dir.string() + "'",
+                dir.string() + ".log"),
+            0)
+      << slurp(dir.string() + ".log");
+  EXPECT_EQ(slurp(dir / "comparison" / "table3.csv"), table3);
+  EXPECT_TRUE(fs::exists(dir / "comparison" / "csl.png"));
+  EXPECT_EQ(slurp(edited), text);
+  EXPECT_EQ(fs::last_write_time(dir / "runs" / "dfm_200kPa" / "summary.json"), stamp);
   fs::remove_all(dir);
+  // Nothing to compare: an error naming the folder, and no folder made.
+  EXPECT_NE(run("campaign tests/data/campaign/tiny_campaign.yaml --compare-only --quiet --out '" + dir.string() + "'",
+                dir.string() + ".log"),
+            0);
+  EXPECT_NE(slurp(dir.string() + ".log").find("has no runs/ to compare"), std::string::npos)
+      << slurp(dir.string() + ".log");
+  EXPECT_FALSE(fs::exists(dir));
   fs::remove(dir.string() + ".log");
 }
 

@@ -50,6 +50,9 @@ struct CampaignOptions {
   std::filesystem::path frmdem_exe;  // the binary that runs each run
   bool quiet = false;
   bool dry_run = false;  // write and validate the run files, run nothing
+  // Write comparison/ (tables, fits, figures) from the runs completed so far;
+  // touch no run file and run nothing, so runs still going are not disturbed.
+  bool compare_only = false;
   double checkpoint_every = 600;  // wall seconds between each run's checkpoints (0: none), so a kill loses little
 };
 
