@@ -333,12 +333,19 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
       if (stop || g_interrupted) return;
       const int rc = shell(cmd);
       j.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : 128;
-      if (j.code == 130 || (WIFSIGNALED(rc) && (WTERMSIG(rc) == SIGINT || WTERMSIG(rc) == SIGTERM))) stop = true;
+      const bool interrupted =
+          j.code == 130 || (WIFSIGNALED(rc) && (WTERMSIG(rc) == SIGINT || WTERMSIG(rc) == SIGTERM));
+      if (interrupted) stop = true;
       j.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       if (!options.quiet) {
         std::lock_guard<std::mutex> lock(print);
-        fmt::print("  {:<24} {} ({:.0f} s){}\n", j.run->label, j.code == 0 ? "completed" : "FAILED", j.seconds,
-                   j.code == 0 ? "" : fmt::format(", exit {}: see {}", j.code, (j.folder / "log.txt").string()));
+        const std::string log = (j.folder / "log.txt").string();
+        if (j.code == 0)
+          fmt::print("  {:<24} completed ({:.0f} s)\n", j.run->label, j.seconds);
+        else if (interrupted)  // a checkpoint was written: the next invocation resumes it
+          fmt::print("  {:<24} interrupted ({:.0f} s), resumable: see {}\n", j.run->label, j.seconds, log);
+        else
+          fmt::print("  {:<24} FAILED ({:.0f} s), exit {}: see {}\n", j.run->label, j.seconds, j.code, log);
         std::fflush(stdout);
       }
     }

@@ -231,7 +231,9 @@ TEST(Campaign, InterruptStopsStartingRunsAndResumes) {
   fs::create_directories(dir);
   const std::string camp = "campaign tests/data/campaign/tiny_campaign.yaml --jobs 1 --quiet --out '" +
                            (dir / "c").string() + "'";
-  const std::string cmd = "cd '" FRMDEM_SOURCE_DIR "' && (setsid '" FRMDEM_BINARY_DIR "/bin/frmdem' " + camp +
+  // The interrupted invocation prints its progress lines: the run is reported as resumable, not failed.
+  const std::string loud = "campaign tests/data/campaign/tiny_campaign.yaml --jobs 1 --out '" + (dir / "c").string() + "'";
+  const std::string cmd = "cd '" FRMDEM_SOURCE_DIR "' && (setsid '" FRMDEM_BINARY_DIR "/bin/frmdem' " + loud +
                           " > '" + (dir / "log").string() + "' 2>&1 & pid=$!; " +
                           // into the first run, whatever the load: its log exists
                           "while [ ! -f '" + (dir / "c" / "runs" / "none_100kPa" / "log.txt").string() +
@@ -239,6 +241,11 @@ TEST(Campaign, InterruptStopsStartingRunsAndResumes) {
                           "echo $? > '" + (dir / "rc").string() + "')";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   EXPECT_EQ(std::stoi(slurp(dir / "rc")), 3) << slurp(dir / "log");
+  EXPECT_NE(slurp(dir / "log").find(" interrupted ("), std::string::npos) << slurp(dir / "log");
+  EXPECT_NE(slurp(dir / "log").find("resumable: see " + (dir / "c" / "runs" / "none_100kPa" / "log.txt").string()),
+            std::string::npos)
+      << slurp(dir / "log");
+  EXPECT_EQ(slurp(dir / "log").find("FAILED"), std::string::npos) << slurp(dir / "log");
   const fs::path runs = dir / "c" / "runs";
   const auto first = nlohmann::json::parse(std::ifstream(runs / "none_100kPa" / "summary.json"));
   EXPECT_EQ(first["status"], "interrupted");
