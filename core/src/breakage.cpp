@@ -47,16 +47,9 @@ void Simulation::accumulate_needs(std::uint32_t needs) {
   const Index* pi = neighbors.pi.data();
   const Index* pj = neighbors.pj.data();
   const std::uint8_t* touching = neighbors.touching.data();
-  if (needs & kNeedMaxNormalForce) {
-    // The pair pass of compute_forces (the only caller) gathered the pairs' part.
-    for (const auto& b : boundaries_)
-      for (std::size_t k = 0; k < b.contacts.size(); ++k) {
-        const Index i = b.contacts.particle[k];
-        max_fn_[i] = std::max(max_fn_[i], b.contacts.force[k].dot(b.contacts.normal[k]));
-      }
-  } else {
-    max_fn_.clear();
-  }
+  // The largest normal force per particle: the pair pass and check_breakage
+  // (the only caller, with the walls) gathered it.
+  if (!(needs & kNeedMaxNormalForce)) max_fn_.clear();
   if (needs & kNeedParticleStress) {
     // Eq. 6 with compression positive: sigma = -(1/V) sum l (x) f, l from the
     // centre to the contact point, f the force on the particle.
@@ -100,11 +93,18 @@ void Simulation::check_breakage(detail::Lap& lap) {
     force_floor_ = crit.force_floor(particles);
     floor_valid_ = true;
   }
-  // The step's largest normal force: the pair pass found the pairs' part.
+  // The step's largest normal force (the pair pass found the pairs' part) and,
+  // if the pair pass gathered it per particle, the walls' part of that too.
   double fmax = max_fn_pass_;
   for (const auto& b : boundaries_)
-    for (std::size_t k = 0; k < b.contacts.size(); ++k)
-      fmax = std::max(fmax, b.contacts.force[k].dot(b.contacts.normal[k]));
+    for (std::size_t k = 0; k < b.contacts.size(); ++k) {
+      const double fn = b.contacts.force[k].dot(b.contacts.normal[k]);
+      fmax = std::max(fmax, fn);
+      if (max_fn_in_pairs_) {
+        const Index i = b.contacts.particle[k];
+        max_fn_[i] = std::max(max_fn_[i], fn);
+      }
+    }
   max_fn_last_ = fmax;
   failing_.clear();
   if (!armed_) {

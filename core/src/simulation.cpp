@@ -250,7 +250,7 @@ void Simulation::compute_forces(detail::Lap& lap, bool reset) {
   armed_ = breakage_active_ && (breakage_.always_armed || !floor_valid_ || !(force_floor_ > 0) ||
                                 max_fn_last_ >= 0.5 * force_floor_);
   // A criterion of the largest normal force gets it from the pair pass itself
-  // (one pass over the pairs less per step); walls are added in accumulate_needs.
+  // (one pass over the pairs less per step); walls are added in check_breakage.
   max_fn_in_pairs_ = armed_ && (breakage_.criterion->needs() & kNeedMaxNormalForce);
   if (max_fn_in_pairs_) max_fn_.assign(n, 0.0);
   // Without fragments find_engulfed does not look; if this pass makes the
