@@ -14,10 +14,17 @@ against an independent answer:
             the top platen at 1 mm/s to 1 m/s: the criterion's force at
             breakage against F' = sigma_lim pi R^2 sin^2(theta_0) by hand,
             and the far (bottom) platen's force in the same force pass.
-  triaxial  a small crushable triaxial test (examples/triaxial_quick_expansion.yaml
-            cut to 400 grains and 10 % axial strain) against the finest
-            setting (safety 0.05, inertial number 1e-4): q/p and
-            volumetric strain curves, B_r and the end state.
+  triaxial  a small crushable triaxial test: examples/triaxial_quick_expansion.yaml
+            cut to 400 grains (--grains), generated and consolidated once,
+            then sheared to 30 % axial strain (--strain) at each setting:
+            safety 0.05-0.5 at inertial number 1e-3, and I 1e-4 to 1e-2 at
+            safety 0.2. Against the finest setting (safety 0.05, I 1e-4):
+            RMS differences of the q/p and volumetric strain curves (over
+            the reference's largest value), B_r, and the critical state
+            (q/p and e over 29-30 %). A twin of the reference with a 2 %
+            shorter step measures the spread that chaos alone gives: two DEM
+            runs that differ by a hair part ways. About an hour on one core,
+            most of it the reference and its twin (10.6 million steps each).
 
 Usage: /usr/bin/python3 bench/time_vs_error.py [--parts impact,crush,triaxial]
            [--out DIR] [--frmdem build/bin/frmdem]
@@ -49,14 +56,15 @@ def run(frmdem, out, name, text):
     summary = os.path.join(d, "summary.json")
     if os.path.exists(summary):
         s = json.load(open(summary))
-        if s["status"] == "completed":
+        if s["status"] in ("completed", "blowup"):
             return d, s
     path = os.path.join(out, name + ".yaml")
     with open(path, "w") as f:
         f.write(text)
     r = subprocess.run([frmdem, "run", path, "--out", d, "--threads", "1", "--quiet"],
                        capture_output=True, text=True)
-    if r.returncode != 0:
+    # Exit 3: the run stopped itself on a numerical blow-up (a result of the setting).
+    if r.returncode not in (0, 3):
         sys.exit(f"{name}: frmdem exited with {r.returncode}:\n{r.stdout}{r.stderr}")
     return d, json.load(open(summary))
 
@@ -173,10 +181,137 @@ def crush(frmdem, out, safeties, speeds):
     return results, {"F_hand": f_hand}
 
 
+def triaxial_files(out, grains):
+    """The quick expansion triaxial cut to `grains` grains (same grading, void
+    ratio and aspect ratio): the preparation (generate, consolidate) as one run
+    file, and a function giving the shear run file of a setting."""
+    base = open(os.path.join(HERE, "examples", "triaxial_quick_expansion.yaml")).read()
+    k = (grains / 1005.0) ** (1.0 / 3.0)  # length scale at the same void ratio
+    radius, height = 7.0 * k, 28.0 * k  # mm
+    base = base.replace("count: 1005", f"count: {grains}")
+    base = base.replace("region: {shape: cylinder, radius: 7 mm, z_min: 0 mm, z_max: 28 mm}",
+                        f"region: {{shape: cylinder, radius: {radius!r} mm, z_min: 0 mm, z_max: {height!r} mm}}")
+    base = base.replace("point: [0, 0, 28 mm]", f"point: [0, 0, {height!r} mm]")
+    base = base.replace("type: servo_cylinder, radius: 7 mm", f"type: servo_cylinder, radius: {radius!r} mm")
+    head, protocol = base.split("\nprotocol:\n")
+    head = f"# bench/time_vs_error.py: examples/triaxial_quick_expansion.yaml cut to {grains} grains\n" + \
+        head[head.index("name: triaxial_quick_expansion"):]
+    stages = ("\n" + protocol).split("\n  - name: ")
+    consolidate = "  - name: " + stages[2] + "\n"
+    shear = "  - name: " + stages[3].split("\n\noutput:")[0]
+    tail = "\noutput:" + stages[3].split("\n\noutput:")[1]
+    prepare = head.replace("name: triaxial_quick_expansion", "name: tve_prepare") + "\nprotocol:\n" + \
+        "  - name: " + stages[1] + "\n" + consolidate + tail.replace("output:\n", "output:\n  vtk: false\n", 1)
+    if "region: {shape: cylinder, radius: 7 mm" in prepare or "count: 1005" in prepare:
+        sys.exit("examples/triaxial_quick_expansion.yaml changed: bench/time_vs_error.py must follow")
+
+    def shear_file(name, packing, top_z, wall_radius, safety, inertial, strain):
+        # The prepared packing between the walls where consolidation left them,
+        # sheared at once. The packing file carries no tangential springs: every
+        # setting starts from the same state without them. (A consolidation
+        # here would not help: this small specimen's servos circle 100 kPa
+        # +-3 % and never meet the settled test, so it runs to its 0.2 s limit.)
+        text = head.replace("name: triaxial_quick_expansion", f"name: {name}")
+        gen = text[text.index("particles:\n"):text.index("\nboundaries:")]
+        text = text.replace(gen, f"particles: {{from: {packing}}}\n")
+        text = text.replace(f"point: [0, 0, {height!r} mm]", f"point: [0, 0, {top_z!r}]")
+        text = text.replace(f"type: servo_cylinder, radius: {radius!r} mm", f"type: servo_cylinder, radius: {wall_radius!r}")
+        sh = shear.replace("inertial_number: 1e-3", f"inertial_number: {inertial}")
+        sh = sh.replace("axial_strain: 30.2 %", f"axial_strain: {strain * 100!r} %")
+        sh = sh.replace("stop: {time: 2 s,", "stop: {time: 20 s,")
+        sh = sh.replace(", vtk_every: 10 ms", "")
+        text += f"\ntime_step: {{safety: {safety}}}\n\nprotocol:\n" + sh + \
+            "\n\noutput:\n  vtk: false\n  max_overlap: 0.8\n"
+        return text
+    return prepare, shear_file
+
+
+def curve(ts, column, strains):
+    """The shear stage's `column` against axial strain, linearly interpolated at `strains`."""
+    rows_ = [r for r in ts if r["stage"] == "shear"]
+    x = [float(r["axial_strain"]) for r in rows_]
+    y = [float(r[column]) for r in rows_]
+    out, j = [], 0
+    for s in strains:
+        while j + 2 < len(x) and x[j + 1] < s:
+            j += 1
+        w = (s - x[j]) / (x[j + 1] - x[j]) if x[j + 1] != x[j] else 0.0
+        out.append(y[j] + w * (y[j + 1] - y[j]))
+    return out
+
+
+def triaxial(frmdem, out, grains, strain, settings, reference):
+    prepare, shear_file = triaxial_files(out, grains)
+    pd, ps = run(frmdem, out, "tve_prepare", prepare)
+    packing = os.path.join(pd, "packing.csv")
+    top_z = ps["boundaries"]["top"]["geometry"]["z"]
+    wall_radius = ps["boundaries"]["wall"]["geometry"]["radius"]
+    # Compared over the strain range where every run has rows: from 0.5 % (the
+    # first rows measure the platen's start) to the end.
+    strains = [0.005 + k * (strain - 0.006) / 200 for k in range(201)]
+
+    def one(safety, inertial, tag=""):
+        name = f"tve_triax_s{safety}_I{inertial}{tag}"
+        d, summ = run(frmdem, out, name, shear_file(name, packing, top_z, wall_radius, safety, inertial, strain))
+        if summ["status"] == "blowup":
+            return {"summary": summ, "blowup": summ["message"]}
+        ts = rows(os.path.join(d, "timeseries.csv"))
+        sp = summ["specimen"]
+        cs = sp.get("critical_state", {})
+        sh = [s for s in summ["stages"] if s["name"] == "shear"][0]
+        return {
+            "summary": summ, "q_over_p": curve(ts, "q_over_p", strains),
+            "eps_v": curve(ts, "volumetric_strain", strains),
+            "br": summ["grading"]["relative_breakage"],
+            "end_q_over_p": cs.get("q_over_p"), "end_e": cs.get("void_ratio"),
+            "shear_steps": sh["steps"], "shear_wall": sh["wall_seconds"],
+        }
+
+    ref = one(*reference)
+    # The same fine setting with the step 2 % shorter: DEM packings are chaotic,
+    # so two runs differing by a hair part ways; an error of this size says
+    # nothing about the setting.
+    twin = one(reference[0] * 0.98, reference[1], "_twin")
+    results = []
+    for (s, i), r in [((reference[0] * 0.98, reference[1]), twin)] + [((s, i), one(s, i)) for s, i in settings]:
+        qp_scale = max(abs(v) for v in ref["q_over_p"])
+        ev_scale = max(abs(v) for v in ref["eps_v"])
+        if "blowup" in r:
+            results.append({"part": "triaxial", "setting": f"safety {s:g}, I {i:g}", "safety": s, "rate": f"I {i:g}",
+                            "steps": r["summary"]["steps"], "wall_seconds": r["summary"]["wall_seconds"],
+                            "dt": r["summary"]["dt"], "error": float("nan"), "stopped": r["blowup"]})
+            continue
+        res = {
+            "part": "triaxial", "setting": f"safety {s:g}, I {i:g}" + (" (twin of the reference)" if r is twin else ""),
+            "safety": s, "rate": f"I {i:g}", "steps": r["shear_steps"], "wall_seconds": r["shear_wall"],
+            "dt": r["summary"]["dt"],
+            "error_q_over_p": math.sqrt(sum((a - b) ** 2 for a, b in zip(r["q_over_p"], ref["q_over_p"])) / len(strains)) / qp_scale,
+            "error_volumetric": math.sqrt(sum((a - b) ** 2 for a, b in zip(r["eps_v"], ref["eps_v"])) / len(strains)) / ev_scale,
+            "error_br": r["br"] / ref["br"] - 1 if ref["br"] else float("nan"),
+        }
+        if r["end_q_over_p"] and ref["end_q_over_p"]:  # the critical state (mean over 29-30 %)
+            res["error_cs_q_over_p"] = r["end_q_over_p"] / ref["end_q_over_p"] - 1
+            res["error_cs_void_ratio"] = r["end_e"] / ref["end_e"] - 1
+        res["error"] = max(abs(v) for k, v in res.items() if k.startswith("error_"))
+        if r is twin:
+            res["series"] = "spread"
+        elif i == 1e-3:
+            res["series"], res["label"] = "safety 0.05-0.5 at I = 1e-3", f"{s:g}"
+            if s == 0.2:
+                res["also"] = "I 1e-4 to 1e-2 at safety 0.2"  # the default is in both sweeps
+        else:
+            res["series"], res["label"] = "I 1e-4 to 1e-2 at safety 0.2", f"I {i:g}"
+        results.append(res)
+    refs = {"reference_steps": ref["shear_steps"], "reference_wall_s": ref["shear_wall"],
+            "reference_B_r": ref["br"], "reference_end_q_over_p": ref["end_q_over_p"] or float("nan"),
+            "reference_end_e": ref["end_e"] or float("nan")}
+    return results, refs
+
+
 def write(out, results, refs):
     keys = ["part", "setting", "safety", "rate", "steps", "dt", "wall_seconds", "error",
             "error_overlap", "error_duration", "error_energy", "error_force", "error_far_platen",
-            "error_q_over_p", "error_volumetric", "error_br", "error_end"]
+            "error_q_over_p", "error_volumetric", "error_br", "error_cs_q_over_p", "error_cs_void_ratio"]
     with open(os.path.join(out, "results.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -186,6 +321,10 @@ def write(out, results, refs):
         f.write("references: " + ", ".join(f"{k} = {v:.6g}" for k, v in refs.items()) + "\n\n")
         f.write("| part | setting | steps | wall s | largest error | errors |\n|---|---|---|---|---|---|\n")
         for r in results:
+            if "stopped" in r:
+                f.write(f"| {r['part']} | {r['setting']} | {r['steps']} | {r['wall_seconds']:.3g} | stopped | "
+                        f"numerical blow-up at step {r['steps']}: {r['stopped']} |\n")
+                continue
             errs = ", ".join(f"{k[6:]} {r[k]:+.2e}" for k in keys[8:] if k in r)
             f.write(f"| {r['part']} | {r['setting']} | {r['steps']} | {r['wall_seconds']:.3g} | "
                     f"{r['error']:.2e} | {errs} |\n")
@@ -198,13 +337,23 @@ def write(out, results, refs):
         sel = [r for r in results if r["part"] == part]
         groups = {}
         for r in sel:
-            groups.setdefault(r["rate"], []).append(r)
-        for rate, g in sorted(groups.items(), key=lambda kv: str(kv[0])):
+            if "stopped" in r:  # blown up: drawn at the top of the axes, not joined
+                ax.annotate(f"{r.get('label', r['safety'])}: blow-up", (r["steps"], 1), fontsize=7, color="red")
+                ax.plot([r["steps"]], [1], "rx")
+                continue
+            if r.get("series") == "spread":
+                ax.axhline(r["error"], color="grey", ls="--", lw=1, label="chaos spread: " + r["setting"])
+                continue
+            groups.setdefault(r.get("series", r["rate"]), []).append(r)
+            if "also" in r:
+                groups.setdefault(r["also"], []).append(dict(r, label=r["rate"]))
+        for key, g in sorted(groups.items(), key=lambda kv: str(kv[0])):
             g.sort(key=lambda r: r["steps"])
             ax.loglog([r["steps"] for r in g], [max(r["error"], 1e-12) for r in g], "o-",
-                      label=f"top platen {rate} m/s" if rate != "" else "safety 0.05-0.5")
+                      label=key if "series" in g[0] else
+                      f"top platen {key} m/s" if key != "" else "safety 0.05-0.5")
             for r in g:
-                ax.annotate(f"{r['safety']}", (r["steps"], max(r["error"], 1e-12)), fontsize=7)
+                ax.annotate(r.get("label", f"{r['safety']}"), (r["steps"], max(r["error"], 1e-12)), fontsize=7)
         ax.set_xlabel("steps (cost)")
         ax.set_ylabel("largest relative error")
         ax.set_title(part)
@@ -219,6 +368,8 @@ def main():
     ap.add_argument("--parts", default="impact,crush")
     ap.add_argument("--out", default="/tmp/frmdem_time_vs_error")
     ap.add_argument("--frmdem", default=os.path.join(HERE, "build", "bin", "frmdem"))
+    ap.add_argument("--grains", type=int, default=400, help="triaxial: grains in the specimen")
+    ap.add_argument("--strain", type=float, default=0.30, help="triaxial: axial strain at the end")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     frmdem = os.path.abspath(a.frmdem)
@@ -229,8 +380,12 @@ def main():
             r, ref = impact(frmdem, a.out, safeties)
         elif part == "crush":
             r, ref = crush(frmdem, a.out, [0.05, 0.2, 0.5], [0.001, 0.01, 0.1, 1.0])
+        elif part == "triaxial":
+            settings = [(sf, 1e-3) for sf in (0.05, 0.1, 0.2, 0.3, 0.5)] + \
+                [(0.2, i) for i in (1e-4, 3e-4, 3e-3, 1e-2)]
+            r, ref = triaxial(frmdem, a.out, a.grains, a.strain, settings, (0.05, 1e-4))
         else:
-            sys.exit(f"unknown part '{part}' (impact, crush)")
+            sys.exit(f"unknown part '{part}' (impact, crush, triaxial)")
         results += r
         refs.update(ref)
     write(a.out, results, refs)
