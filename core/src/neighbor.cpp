@@ -280,37 +280,29 @@ void NeighborList::build(const Particles& p) {
     const int cz = clamp_int((x[2] - L.lo[2]) * L.inv_h, 0, L.n[2] - 1);
     const Index c = static_cast<Index>((std::size_t(cz) * L.n[1] + cy) * L.n[0] + cx);
     sc.cell_of[i] = c;
-    ++L.cell_start[c + 1];
+    ++L.cell_start[c];
   }
   for (auto& L : sc.levels) {
-    // Exclusive prefix over cells, offset to the level's first slot.
+    // Inclusive prefix over cells, offset to the level's first slot: each
+    // cell's end; the last entry is the level's end.
     Index run = static_cast<Index>(L.begin);
-    L.cell_start[0] = run;
-    for (std::size_t c = 1; c < L.cell_start.size(); ++c) {
+    const std::size_t cells = L.cell_start.size() - 1;
+    for (std::size_t c = 0; c < cells; ++c) {
       run += L.cell_start[c];
       L.cell_start[c] = run;
     }
+    L.cell_start[cells] = run;
   }
   sc.sorted.resize(n);
   sc.sorted_idx.resize(n);
-  {
-    // Scatter with a per-level cursor copy; cell_start[c] stays the cell's first slot.
-    std::vector<Index>& cur = sc.cursor;
-    std::size_t total_cells = 0;
-    for (auto& L : sc.levels) total_cells += L.cell_start.size();
-    cur.resize(total_cells);
-    std::size_t base[256];  // one entry per level; levels fit in a uint8
-    std::size_t b = 0;
-    for (std::size_t l = 0; l < sc.levels.size(); ++l) {
-      base[l] = b;
-      std::copy(sc.levels[l].cell_start.begin(), sc.levels[l].cell_start.end(), cur.begin() + b);
-      b += sc.levels[l].cell_start.size();
-    }
-    for (std::size_t i = 0; i < n; ++i) {
-      const Index s = cur[base[sc.level_of[i]] + sc.cell_of[i]]++;
-      sc.sorted[s] = Sphere{p.pos[i][0], p.pos[i][1], p.pos[i][2], p.radius[i]};
-      sc.sorted_idx[s] = static_cast<Index>(i);
-    }
+  // Scatter from the last particle down, each cell filled from its end: the
+  // cell's entry ends at its first slot, and a cell holds its particles in
+  // ascending index. No cursor copy of the grids (4 bytes a cell: 3 MB for
+  // the fine level of `crushed`, 42 859 spheres of size ratio 13).
+  for (std::size_t i = n; i-- > 0;) {
+    const Index s = --sc.levels[sc.level_of[i]].cell_start[sc.cell_of[i]];
+    sc.sorted[s] = Sphere{p.pos[i][0], p.pos[i][1], p.pos[i][2], p.radius[i]};
+    sc.sorted_idx[s] = static_cast<Index>(i);
   }
 
   // --- candidate search: own level (half stencil) + every coarser level ----------------
