@@ -27,7 +27,7 @@ against an independent answer:
             most of it the reference and its twin (10.6 million steps each).
 
 Usage: /usr/bin/python3 bench/time_vs_error.py [--parts impact,crush,triaxial]
-           [--out DIR] [--frmdem build/bin/frmdem]
+           [--out DIR] [--frmdem build/bin/frmdem] [--grains 400] [--strain 0.30]
 Writes DIR/results.csv, DIR/results.md and DIR/time_vs_error.png. Runs one
 thread each, one after another; a run already completed in DIR is reused.
 """
@@ -272,10 +272,10 @@ def triaxial(frmdem, out, grains, strain, settings, reference):
     # so two runs differing by a hair part ways; an error of this size says
     # nothing about the setting.
     twin = one(reference[0] * 0.98, reference[1], "_twin")
+    qp_scale = max(abs(v) for v in ref["q_over_p"])
+    ev_scale = max(abs(v) for v in ref["eps_v"])
     results = []
     for (s, i), r in [((reference[0] * 0.98, reference[1]), twin)] + [((s, i), one(s, i)) for s, i in settings]:
-        qp_scale = max(abs(v) for v in ref["q_over_p"])
-        ev_scale = max(abs(v) for v in ref["eps_v"])
         if "blowup" in r:
             results.append({"part": "triaxial", "setting": f"safety {s:g}, I {i:g}", "safety": s, "rate": f"I {i:g}",
                             "steps": r["summary"]["steps"], "wall_seconds": r["summary"]["wall_seconds"],
