@@ -18,3 +18,8 @@ target_compile_definitions(frmdem PRIVATE FRMDEM_VERSION="${PROJECT_VERSION}"
                                           FRMDEM_TOOLS_DIR="${PROJECT_SOURCE_DIR}/tools")
 install(TARGETS frmdem LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/frmdem DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+# The vectorized pair law must round exactly as the scalar one: no fused
+# multiply-adds in its AVX clones. sqrt as an instruction (errno is not read)
+# and no FP traps assumed (none are enabled), so both sides of a select can be
+# computed: without these two the loop does not vectorize.
+set_source_files_properties(src/pair_kernel.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")

@@ -41,6 +41,28 @@ template <bool kRolling>
   return true;
 }
 
+// Results of a block of pairs from pair_block, one array per component so
+// that the loop computing them vectorizes. Sized to stay in L1.
+struct PairBlock {
+  static constexpr std::size_t kSize = 128;
+  std::size_t m = 0;                          // touching pairs (not both fixed), in pair order
+  int idx[kSize], pk[kSize], qk[kSize];       // their place in the block, particles i and j
+  double fx[kSize], fy[kSize], fz[kSize];     // force on i
+  double tix[kSize], tiy[kSize], tiz[kSize];  // torque on i
+  double tjx[kSize], tjy[kSize], tjz[kSize];  // torque on j
+  double fn[kSize], ft[kSize];                // normal and tangential magnitudes
+  double dist[kSize];                         // centre distance
+  double sx[kSize], sy[kSize], sz[kSize];     // updated history (already written back)
+};
+
+// eval_pair<false> of pairs (pi[k], pj[k]), k < n <= PairBlock::kSize, with
+// histories shear[k] (cleared for pairs apart), bit-identical to it: the
+// touching ones, compacted, in out (lane q is pair idx[q] of the block).
+void pair_block(const ContactConstants& c, const PairState& s, const Index* pi, const Index* pj, Vec3* shear,
+                std::size_t n, double dt, PairBlock& out);
+// True where pair_block runs vectorized (AVX2 or better); elsewhere eval_pair, which skips pairs apart, is faster.
+bool pair_block_vectorized();
+
 // Wall contact k of a boundary's batch; the history `shear` is the caller's.
 [[gnu::always_inline]] inline ContactResult eval_wall(const ContactConstants& law, bool rolling, const PairState& s,
                                                       const double* m, const WallContacts& wc, std::size_t k,

@@ -340,25 +340,15 @@ void Simulation::pair_forces() {
   std::size_t deep = 0;
   double fn_max = 0;
 
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel) reduction(+ : deep) \
-    reduction(max : fn_max)
-  for (std::size_t k = 0; k < np; ++k) {
-    const Index i = pi[k], j = pj[k];
-    ContactResult res;
-    Vec3 nrm;
-    double dist = 0;
-    if (!detail::eval_pair<kRolling>(c, st, i, j, shear[k], dt, res, nrm, &dist)) {
-      touching[k] = 0;
-      fnv[k] = 0;
-      ftv[k] = 0;
-      continue;  // the gather skips pairs that do not touch: their buffers stay stale
-    }
+  // One touching pair's result onto the buffers and particles; both loops below use it.
+  auto take = [&](std::size_t k, Index i, Index j, const ContactResult& res, double dist, double ft, std::size_t& deep,
+                  double& fn_max) {
     touching[k] = 1;
     if constexpr (kBook == PairBook::kFull)
       if (count_deep) deep += dist < std::max(st.r[i], st.r[j]);
     if constexpr (kBook != PairBook::kNone) fn_max = std::max(fn_max, res.fn);
     fnv[k] = res.fn;
-    ftv[k] = (res.force + res.fn * nrm).norm();
+    ftv[k] = ft;
     if constexpr (kParallel) {
       pf[k] = res.force;
       pti[k] = res.torque_i;
@@ -377,6 +367,53 @@ void Simulation::pair_forces() {
         mf[i] = std::max(mf[i], res.fn);
         mf[j] = std::max(mf[j], res.fn);
       }
+    }
+  };
+  // Without rolling resistance, on a CPU with AVX2, the law runs vectorized
+  // over blocks of pairs (bit-identical results), then each block's touching
+  // pairs are taken in order, so sums keep the pair order.
+  if (!kRolling && detail::pair_block_vectorized()) {
+    constexpr std::size_t kB = detail::PairBlock::kSize;
+    const std::size_t nb = (np + kB - 1) / kB;
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel) reduction(+ : deep) \
+    reduction(max : fn_max)
+    for (std::size_t b = 0; b < nb; ++b) {
+      detail::PairBlock blk;
+      const std::size_t k0 = b * kB, m = std::min(kB, np - k0);
+      detail::pair_block(c, st, pi + k0, pj + k0, shear + k0, m, dt, blk);
+      std::size_t q = 0;
+      for (std::size_t kk = 0; kk < m; ++kk) {
+        const std::size_t k = k0 + kk;
+        if (q == blk.m || std::size_t(blk.idx[q]) != kk) {
+          touching[k] = 0;
+          fnv[k] = 0;
+          ftv[k] = 0;
+          continue;
+        }
+        ContactResult res;
+        res.force = Vec3(blk.fx[q], blk.fy[q], blk.fz[q]);
+        res.torque_i = Vec3(blk.tix[q], blk.tiy[q], blk.tiz[q]);
+        res.torque_j = Vec3(blk.tjx[q], blk.tjy[q], blk.tjz[q]);
+        res.fn = blk.fn[q];
+        take(k, pi[k], pj[k], res, blk.dist[q], blk.ft[q], deep, fn_max);
+        ++q;
+      }
+    }
+  } else {
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel) reduction(+ : deep) \
+    reduction(max : fn_max)
+    for (std::size_t k = 0; k < np; ++k) {
+      const Index i = pi[k], j = pj[k];
+      ContactResult res;
+      Vec3 nrm;
+      double dist = 0;
+      if (!detail::eval_pair<kRolling>(c, st, i, j, shear[k], dt, res, nrm, &dist)) {
+        touching[k] = 0;
+        fnv[k] = 0;
+        ftv[k] = 0;
+        continue;  // the gather skips pairs that do not touch: their buffers stay stale
+      }
+      take(k, i, j, res, dist, (res.force + res.fn * nrm).norm(), deep, fn_max);
     }
   }
   deep_pairs_ = deep;

@@ -68,6 +68,8 @@ struct ContactResult {
 // a_i, a_j are the lever arms from the centres to the contact point; v_rel is
 // the velocity of i's contact point relative to j's; w_rel = omega_i - omega_j
 // (rolling resistance only). xi is the tangential history, updated in place.
+// core/src/pair_kernel.cpp repeats this law (without rolling) vectorized over
+// pairs; the PairKernel test holds the two bit-identical.
 template <bool kRolling>
 [[gnu::always_inline]] inline ContactResult hertz_mindlin(const ContactConstants& c, const Vec3& n, double delta, double r_star,
                                    double m_star, double a_i, double a_j, const Vec3& v_rel,
