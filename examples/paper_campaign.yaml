@@ -16,6 +16,8 @@ per_pressure:
   # from the 50 and 100 kPa sweeps and the theta_0 = 7 deg runs; 500 kPa
   # from 5.4 deg (351 originals broken) and 5.2 deg (445; Table 4: 539),
   # count ~ (sin^2 theta_0)^-3.2 there; 1 MPa from 6.2 deg (628) and
-  # 5.8 deg (866; Table 4: 1201), count ~ (sin^2 theta_0)^-2.4 there; 2 MPa
-  # a guess, not yet run (+0.5 deg per doubling of sigma_3)
-  breakage.criterion.theta_0: [2.6 deg, 3.3 deg, 5.0 deg, 5.4 deg, 5.9 deg]
+  # 5.8 deg (866; Table 4: 1201), count ~ (sin^2 theta_0)^-2.4 there; 5.4 deg
+  # broke 829 originals by 20.8 % strain, then its fragments passed the
+  # cascade guard (146 432 particles), so 1 MPa stays at 5.8 deg; 2 MPa a
+  # guess, not yet run (+0.5 deg per doubling of sigma_3)
+  breakage.criterion.theta_0: [2.6 deg, 3.3 deg, 5.0 deg, 5.8 deg, 5.9 deg]
