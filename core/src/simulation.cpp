@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fmt/format.h>
+#include <omp.h>
 #include <stdexcept>
 
 namespace frmdem {
@@ -475,10 +476,10 @@ void Simulation::wall_forces() {
   Vec3* f = particles.force.data();
   Vec3* t = particles.torque.data();
   const bool rolling = settings_.material.rolling_friction > 0;
-  for (auto& b : boundaries_) {
-    WallContacts& wc = b.contacts;
-    wc.clear();
-    b.impl->detect(particles, wc);
+  const std::size_t n = particles.size();
+  const int threads = settings_.threads;
+  // The law of the contacts in wc onto their particles.
+  auto law = [&](BoundarySlot& b, WallContacts& wc) {
     wc.force.resize(wc.size());
     for (std::size_t k = 0; k < wc.size(); ++k) {
       const Index i = wc.particle[k];
@@ -487,6 +488,37 @@ void Simulation::wall_forces() {
       wc.force[k] = res.force;
       f[i] += res.force;
       t[i] += res.torque_i;
+    }
+  };
+  for (auto& b : boundaries_) {
+    WallContacts& wc = b.contacts;
+    wc.clear();
+    if (threads > 1 && n >= settings_.parallel_min_pairs && b.impl->detect_by_particle()) {
+      // Each thread detects and computes the contacts of its own range of
+      // particles (their forces, histories and stamps are its alone); the
+      // ranges, joined in order, are detect()'s list: the same bits as one thread.
+      for (std::size_t i = wall_range_.size(); i < n; ++i) wall_range_.push_back(static_cast<Index>(i));
+      wall_part_.resize(threads);
+#pragma omp parallel num_threads(threads)
+      {
+        const std::size_t r = omp_get_thread_num(), nr = omp_get_num_threads();
+        const std::size_t lo = n * r / nr, hi = n * (r + 1) / nr;
+        WallContacts& mine = wall_part_[r];
+        mine.clear();
+        b.impl->detect_some(particles, std::span<const Index>(wall_range_.data() + lo, hi - lo), mine);
+        law(b, mine);
+      }
+      for (const WallContacts& part : wall_part_) {
+        wc.particle.insert(wc.particle.end(), part.particle.begin(), part.particle.end());
+        wc.overlap.insert(wc.overlap.end(), part.overlap.begin(), part.overlap.end());
+        wc.normal.insert(wc.normal.end(), part.normal.begin(), part.normal.end());
+        wc.wall_velocity.insert(wc.wall_velocity.end(), part.wall_velocity.begin(), part.wall_velocity.end());
+        wc.facet.insert(wc.facet.end(), part.facet.begin(), part.facet.end());
+        wc.force.insert(wc.force.end(), part.force.begin(), part.force.end());
+      }
+    } else {
+      b.impl->detect(particles, wc);
+      law(b, wc);
     }
     b.impl->reactions(wc, particles);
   }

@@ -30,8 +30,9 @@ struct KernelSettings {
   double dt_fixed = 0;     // > 0: use this step instead (benchmarks)
   double skin = 0;         // Verlet skin, m; 0: 0.2 x the smallest radius at init
   int threads = 1;
-  // Fewer pairs than this take the one-thread pair pass (the same bits):
-  // waking threads costs tens of microseconds, far more on a busy machine.
+  // Fewer pairs than this take the one-thread pair pass (the same bits), and
+  // fewer particles than this the one-thread wall pass: waking threads costs
+  // tens of microseconds, far more on a busy machine.
   std::size_t parallel_min_pairs = 4096;
   int sort_every = 50;     // re-sort particles for locality every this many rebuilds (0: never)
   // Particles outside this box stop the run with a diagnosis (default: unbounded).
@@ -262,6 +263,8 @@ class Simulation {
   bool engulfed_pair(Index a, Index b, double dist) const;
   // Breakage helpers (breakage.cpp).
   ContactResult wall_contact(BoundarySlot& b, const WallContacts& wc, std::size_t k, bool rolling);
+  std::vector<Index> wall_range_;          // 0, 1, 2, ...: the particle ranges of the threaded wall pass
+  std::vector<WallContacts> wall_part_;    // each thread's contacts there
   void relax(std::vector<Index>& movers, std::size_t n_daughters, const std::vector<Daughter>& spec,
              const Relaxation& rel);
   double local_forces(std::span<const Index> movers);

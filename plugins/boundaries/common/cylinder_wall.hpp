@@ -65,6 +65,8 @@ class CylinderWall : public Boundary {
     for (const Index i : which) contact(p, i, out);
   }
 
+  bool detect_by_particle() const override { return true; }  // detect is contact() of each particle in order
+
   void reactions(const WallContacts& c, const Particles& p) override {
     double radial = 0;
     Vec3 f = Vec3::Zero();

@@ -73,6 +73,8 @@ class Platen final : public Boundary {
     for (const Index i : which) contact(p, i, vw, out);
   }
 
+  bool detect_by_particle() const override { return true; }  // detect is contact() of each particle in order
+
   void reactions(const WallContacts& c, const Particles&) override {
     Vec3 f = Vec3::Zero();
     for (const auto& fk : c.force) f -= fk;

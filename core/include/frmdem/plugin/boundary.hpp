@@ -100,6 +100,11 @@ class Boundary {
   // exactly the contacts detect() would give for them. Called between
   // detect() and the next advance(); must not change the boundary's state.
   virtual void detect_some(const Particles& p, std::span<const Index> which, WallContacts& out) const = 0;
+  // True if detect() is a test of each particle on its own, in ascending
+  // index order, that keeps no state: then detect_some over ascending ranges
+  // of particles, concatenated, is detect(), and the kernel may call it on
+  // ranges in parallel (several threads) without calling detect().
+  virtual bool detect_by_particle() const { return false; }
   // The forces the kernel computed for the contacts this boundary detected.
   virtual void reactions(const WallContacts& c, const Particles& p) = 0;
   virtual BoundaryState state() const = 0;

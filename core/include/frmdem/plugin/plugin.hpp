@@ -18,7 +18,8 @@
 namespace frmdem {
 
 // Bumped on any change of the plugin headers that breaks binary compatibility.
-inline constexpr int kPluginApiVersion = 4;  // 2: Boundary::detect_some; 3: Criterion::save/load; 4: force_floor
+inline constexpr int kPluginApiVersion = 5;  // 2: Boundary::detect_some; 3: Criterion::save/load; 4: force_floor;
+                                              // 5: Boundary::detect_by_particle
 
 enum class PluginKind { Criterion, Layout, Boundary };
 const char* to_string(PluginKind k);
