@@ -98,7 +98,9 @@ class Boundary {
   // The same for the particles in `which` only, in that order (breakage: the
   // daughters of one event, without a pass over the whole specimen). Must give
   // exactly the contacts detect() would give for them. Called between
-  // detect() and the next advance(); must not change the boundary's state.
+  // detect() and the next advance() (or, if detect_by_particle(), from
+  // several threads at once instead of detect()); must not change the
+  // boundary's state.
   virtual void detect_some(const Particles& p, std::span<const Index> which, WallContacts& out) const = 0;
   // True if detect() is a test of each particle on its own, in ascending
   // index order, that keeps no state: then detect_some over ascending ranges
