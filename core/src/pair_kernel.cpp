@@ -1,6 +1,6 @@
 // The pair pass's contact law for a block of pairs, written so the compiler
-// vectorizes it across pairs: plain doubles, no branch (both sides computed,
-// then selected), the same operations in the same order as eval_pair and
+// vectorizes it across the touching pairs: plain doubles, no branch in the
+// law (both sides computed, then selected), the same operations in the same order as eval_pair and
 // hertz_mindlin<false>, so every result is bit-identical to theirs. This file
 // is compiled without FP contraction (CMakeLists), so no clone fuses a
 // multiply-add that the scalar law does not; the clones differ only in width.

@@ -498,13 +498,15 @@ void Simulation::wall_forces() {
       // particles (their forces, histories and stamps are its alone); the
       // ranges, joined in order, are detect()'s list: the same bits as one thread.
       for (std::size_t i = wall_range_.size(); i < n; ++i) wall_range_.push_back(static_cast<Index>(i));
+      // All parts cleared here: OpenMP may give fewer threads than asked, and
+      // a part no thread fills this step must not bring back the last one's.
       wall_part_.resize(threads);
+      for (WallContacts& part : wall_part_) part.clear();
 #pragma omp parallel num_threads(threads)
       {
         const std::size_t r = omp_get_thread_num(), nr = omp_get_num_threads();
         const std::size_t lo = n * r / nr, hi = n * (r + 1) / nr;
         WallContacts& mine = wall_part_[r];
-        mine.clear();
         b.impl->detect_some(particles, std::span<const Index>(wall_range_.data() + lo, hi - lo), mine);
         law(b, mine);
       }
