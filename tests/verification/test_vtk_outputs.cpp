@@ -29,6 +29,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -474,6 +475,25 @@ TEST(VtkRun, TinyRunWritesForceChainsAndSectionSeriesThatLoad) {
               "%d filled samples; particle dz in [%.4g, %.4g] m\n",
               parts.size(), static_cast<long long>(pd->GetNumberOfLines()), contacts, walls,
               img->GetDimensions()[0], img->GetDimensions()[2], filled, lo, hi);
+  fs::remove_all(dir);
+}
+
+// tools/section_plot.py draws the section from particle frames alone (runs
+// that did not ask for output.section); its coarse-graining must be frmdem's.
+// Its --check recomputes every written .vti from the frame's particles.
+TEST(VtkRun, SectionPlotToolRecomputesTheSectionFromTheParticles) {
+  const fs::path dir = scratch("section_tool");
+  ASSERT_EQ(run_file(dir, tiny_with_output("output: {section: {spacing: 0.7 mm, width: 1.9 mm}}\n")), 0);
+  const fs::path tool = fs::path(FRMDEM_SOURCE_DIR) / "tools" / "section_plot.py";
+  const fs::path log = dir / "check.log";
+  const std::string cmd =
+      fmt::format("/usr/bin/python3 '{}' --check '{}' > '{}' 2>&1", tool.string(), (dir / "out").string(), log.string());
+  const int rc = std::system(cmd.c_str());
+  std::ifstream in(log);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(rc, 0) << text;
+  EXPECT_NE(text.find("checked 5 frames"), std::string::npos) << text;
+  std::printf("[ measured ] section_plot.py --check: %s", text.substr(text.rfind("checked")).c_str());
   fs::remove_all(dir);
 }
 
