@@ -50,6 +50,33 @@ TEST(PlatenBoundary, DiscRadiusLimitsContactsAndPrescribedVelocityMovesThePlane)
   EXPECT_NEAR(st.area, M_PI * 16e-6, 1e-15);
 }
 
+// A plane is a half-space: a sphere pressed past it is still touching, with
+// the whole depth as overlap; a disc is a plate with another side.
+TEST(PlatenBoundary, APlaneHoldsWhatIsPressedThroughItADiscDoesNot) {
+  auto plane = test::make_boundary("platen", "{point: [0, 0, 5 mm], normal: [0, 0, -1]}");
+  auto disc = test::make_boundary("platen", "{point: [0, 0, 5 mm], normal: [0, 0, -1], radius: 4 mm}");
+  Particles p;
+  p.add(sphere(Vec3(0.0, 0.0, 0.0045), 0.001));  // 0.5 mm into it
+  p.add(sphere(Vec3(0.001, 0.0, 0.0065), 0.001)); // centre 1.5 radii behind: 2.5 mm overlap
+  p.add(sphere(Vec3(0.002, 0.0, 0.0035), 0.001)); // 0.5 mm clear
+  WallContacts wp, wd;
+  plane->detect(p, wp);
+  disc->detect(p, wd);
+  ASSERT_EQ(wp.size(), 2u);
+  EXPECT_EQ(wp.particle[1], 1u);
+  EXPECT_NEAR(wp.overlap[0], 0.0005, 1e-12);
+  EXPECT_NEAR(wp.overlap[1], 0.0025, 1e-12);
+  EXPECT_NEAR(wp.normal[1].z(), -1.0, 1e-15) << "pushed back towards the specimen";
+  ASSERT_EQ(wd.size(), 1u);
+  EXPECT_EQ(wd.particle[0], 0u);
+  // detect_some is the same test.
+  WallContacts ws;
+  const Index which[2] = {1, 2};
+  plane->detect_some(p, which, ws);
+  ASSERT_EQ(ws.size(), 1u);
+  EXPECT_NEAR(ws.overlap[0], 0.0025, 1e-12);
+}
+
 TEST(PlatenBoundary, ServoHoldsTheTargetStressOnASphereAtTheHertzOverlap) {
   // One sphere between a fixed floor and a servo platen pressing down with
   // sigma over area A: in equilibrium F = sigma A = k delta^(3/2) at each wall.

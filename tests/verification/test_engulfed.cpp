@@ -31,13 +31,14 @@ constexpr double kR = 1e-3, kr = 0.05e-3;
 
 struct Scene {
   Simulation sim;
-  Id inside, short_of_centre, beyond_wall, original_inside;
+  Id inside, short_of_centre, beyond_wall, behind_wall, original_inside;
 };
 
 // Grain A at the origin with three fragments (generation 1) of radius 0.05 mm:
 // one at 0.9 mm from A's centre (inside A: overlap 3 radii), one at 1.025 mm
 // (overlap 0.5 radius), one whose centre is 0.01 mm beyond the floor
-// (overlap 1.2 radii). Far away, grain B with a small original 0.99 mm from
+// (overlap 1.2 radii), one whose centre is 1.5 radii behind it (pressed
+// through the plane: overlap 2.5 radii, still a contact). Far away, grain B with a small original 0.99 mm from
 // its centre (overlap 1.2 radii): originals are never removed.
 void build(Scene& s, bool remove) {
   Simulation& sim = s.sim;
@@ -51,6 +52,7 @@ void build(Scene& s, bool remove) {
   s.inside = sim.particles.id[sim.add_particle(frag(Vec3(0.9e-3, 0, 0)))];
   s.short_of_centre = sim.particles.id[sim.add_particle(frag(Vec3(-(kR + 0.5 * kr), 0, 0)))];
   s.beyond_wall = sim.particles.id[sim.add_particle(frag(Vec3(3e-3, 0, -5e-3 - 0.01e-3)))];
+  s.behind_wall = sim.particles.id[sim.add_particle(frag(Vec3(5e-3, 0, -5e-3 - 1.5 * kr)))];
   sim.add_particle(test::sphere(Vec3(8e-3, 0, 0), kR));
   s.original_inside = sim.particles.id[sim.add_particle(test::sphere(Vec3(8e-3 + 0.99e-3, 0, 0), kr))];
   BreakageSetup b;
@@ -75,15 +77,16 @@ void removes_with_a_record(int threads) {
   build(s, true);
   Simulation& sim = s.sim;
   const std::size_t n0 = sim.particles.size();
-  // The two about to go do not count; the original pair does (1.2).
+  // The three about to go do not count; the original pair does (1.2).
   EXPECT_NEAR(sim.max_overlap_ratio(), 1.2, 1e-9);
   ASSERT_TRUE(sim.check_health().has_value()) << "the original pressed 1.2 radii deep must stop the run";
 
   sim.step();
   const auto& p = sim.particles;
-  EXPECT_EQ(p.size(), n0 - 2);
+  EXPECT_EQ(p.size(), n0 - 3);
   EXPECT_EQ(p.index_of(s.inside), kNoIndex);
   EXPECT_EQ(p.index_of(s.beyond_wall), kNoIndex);
+  EXPECT_EQ(p.index_of(s.behind_wall), kNoIndex);
   EXPECT_NE(p.index_of(s.short_of_centre), kNoIndex);
   EXPECT_NE(p.index_of(s.original_inside), kNoIndex);
   for (std::size_t i = 0; i < p.size(); ++i) EXPECT_EQ(p.index_of(p.id[i]), i);
@@ -101,15 +104,16 @@ void removes_with_a_record(int threads) {
     // Found by the force pass of init(), before anything moved: the placed overlaps.
     if (r.parent == s.inside) EXPECT_NEAR(r.value, (kR + kr - 0.9e-3) / kr, 1e-9);
     else if (r.parent == s.beyond_wall) EXPECT_NEAR(r.value, 1.2, 1e-9);
+    else if (r.parent == s.behind_wall) EXPECT_NEAR(r.value, 2.5, 1e-9);
     else ADD_FAILURE() << "removed particle " << r.parent;
     EXPECT_GT(r.elastic_before, 0.0);
   }
-  EXPECT_EQ(removed, 2);
+  EXPECT_EQ(removed, 3);
   const BreakageTotals& t = sim.breakage_totals();
-  EXPECT_EQ(t.removed, 2u);
+  EXPECT_EQ(t.removed, 3u);
   EXPECT_EQ(t.events, 0u) << "removals are not breakage events";
-  EXPECT_NEAR(t.volume_removed, 2 * v, 1e-12 * v);
-  EXPECT_NEAR(t.volume_lost, 2 * v, 1e-12 * v);
+  EXPECT_NEAR(t.volume_removed, 3 * v, 1e-12 * v);
+  EXPECT_NEAR(t.volume_lost, 3 * v, 1e-12 * v);
   // The rebuilt list holds the remaining contacts (A with the fragment short of its centre).
   bool found = false;
   const Index a = p.index_of(0), f = p.index_of(s.short_of_centre);

@@ -167,7 +167,12 @@ class Platen final : public Boundary {
     const Vec3 rel = p.pos[i] - point_;
     const double s = rel.dot(normal_);
     const double delta = p.radius[i] - s;
-    if (delta <= 0 || s < -p.radius[i]) return;
+    // A plane is a half-space: whatever is pressed past it stays in contact
+    // (a fragment past its centre is then removed as engulfed; an original
+    // trips the overlap guard). Releasing it behind the plane lost a 0.1 mm
+    // fragment from two paper-scale expansion runs. A disc is a thin plate:
+    // more than a radius behind it is its other side.
+    if (delta <= 0 || (disc_radius_ > 0 && s < -p.radius[i])) return;
     if (disc_radius_ > 0 && (rel - s * normal_).squaredNorm() > disc_radius_ * disc_radius_) return;
     out.push(i, delta, normal_, vw);
   }
