@@ -53,6 +53,16 @@ inline int clamp_int(double f, int lo, int hi) {
 }
 
 // Sorts the short run v[0..n) ascending (neighbour runs are typically < 20).
+// v.assign(n, x), but growing the capacity by half again when it must grow:
+// the pair count creeps up build after build as a specimen compacts, and an
+// exact reallocation each time costs fresh pages (544 page faults a build for
+// the shear of cylinder30k, a quarter of the build's time).
+template <class V, class T>
+void fill_to(V& v, std::size_t n, const T& x) {
+  if (v.capacity() < n) v.reserve(std::max(n, v.capacity() + v.capacity() / 2));
+  v.assign(n, x);
+}
+
 inline void sort_run(Index* v, std::size_t n) {
   if (n > 32) {
     std::sort(v, v + n);
@@ -266,7 +276,7 @@ void NeighborList::build(const Particles& p) {
     L.inv_h = 1.0 / L.h;
     for (int d = 0; d < 3; ++d) L.n[d] = static_cast<int>(std::floor((L.hi[d] - L.lo[d]) * L.inv_h)) + 1;
     const std::size_t cells = std::size_t(L.n[0]) * L.n[1] * L.n[2];
-    L.cell_start.assign(cells + 1, 0);
+    fill_to(L.cell_start, cells + 1, Index(0));
     L.begin = slot;
     slot += L.count;
     L.end = slot;
@@ -343,7 +353,7 @@ void NeighborList::build(const Particles& p) {
   std::size_t npairs = 0;
   for (const auto& v : sc.thread_pairs) npairs += v.size();
   if (npairs >= (std::size_t(1) << 31)) throw std::length_error("too many neighbour pairs for 32-bit incidence");
-  sc.owner_off.assign(n + 1, 0);
+  fill_to(sc.owner_off, n + 1, Index(0));
   for (const auto& v : sc.thread_pairs)
     for (std::uint64_t k : v) ++sc.owner_off[(k >> 32) + 1];
   for (std::size_t i = 0; i < n; ++i) sc.owner_off[i + 1] += sc.owner_off[i];
@@ -356,13 +366,27 @@ void NeighborList::build(const Particles& p) {
       sc.pj[sc.cursor[a]++] = static_cast<Index>(k & 0xffffffffu);
     }
   }
-  for (Index i = 0; i < N; ++i) {
-    const Index b = sc.owner_off[i], e = sc.owner_off[i + 1];
-    std::fill(sc.pi.begin() + b, sc.pi.begin() + e, i);
-    sort_run(sc.pj.data() + b, e - b);
+  // Each owner's run on its own: threads cannot change the result. The
+  // history starts at zero here, run by run, rather than in another pass.
+  if (sc.shear.capacity() < npairs) sc.shear.reserve(std::max(npairs, sc.shear.capacity() * 3 / 2));
+  if (sc.touching.capacity() < npairs) sc.touching.reserve(std::max(npairs, sc.touching.capacity() * 3 / 2));
+  sc.shear.resize(npairs);
+  sc.touching.resize(npairs);
+  {
+    Index* spi = sc.pi.data();
+    Index* spj = sc.pj.data();
+    Vec3* ssh = sc.shear.data();
+    std::uint8_t* sto = sc.touching.data();
+    const Index* off = sc.owner_off.data();
+#pragma omp parallel for schedule(static) num_threads(nthreads) if (nthreads > 1)
+    for (Index i = 0; i < N; ++i) {
+      const Index b = off[i], e = off[i + 1];
+      std::fill(spi + b, spi + e, i);
+      sort_run(spj + b, e - b);
+      std::fill(ssh + b, ssh + e, Vec3::Zero());
+      std::fill(sto + b, sto + e, std::uint8_t(0));
+    }
   }
-  sc.shear.assign(npairs, Vec3::Zero());
-  sc.touching.assign(npairs, 0);
 
   // --- history: old pairs with state -> new slots, matched by ids ----------------------
   const std::size_t nold_pairs = std::min({pi.size(), pj.size(), shear.size(), touching.size()});
@@ -381,7 +405,7 @@ void NeighborList::build(const Particles& p) {
       // scattered id range falls back to the container's map (once per particle).
       const bool dense = n > 0 && idmax - idmin < 4 * std::uint64_t(n) + 1024;
       if (dense) {
-        sc.id_table.assign(std::size_t(idmax - idmin) + 1, kNoIndex);
+        fill_to(sc.id_table, std::size_t(idmax - idmin) + 1, kNoIndex);
         for (Index k = 0; k < N; ++k) sc.id_table[p.id[k] - idmin] = k;
         for (std::size_t k = 0; k < nold; ++k) {
           const Id v = id_at_build_[k];
@@ -391,6 +415,8 @@ void NeighborList::build(const Particles& p) {
         for (std::size_t k = 0; k < nold; ++k) sc.old_to_new[k] = p.index_of(id_at_build_[k]);
       }
     }
+    // Distinct old pairs land in distinct new slots: any split over threads gives the same arrays.
+#pragma omp parallel for schedule(static) num_threads(nthreads) if (nthreads > 1)
     for (std::size_t k = 0; k < nold_pairs; ++k) {
       if (!touching[k] && shear[k].isZero(0.0)) continue;
       if (pi[k] >= nold || pj[k] >= nold) continue;
@@ -413,7 +439,7 @@ void NeighborList::build(const Particles& p) {
   touching.swap(sc.touching);
 
   // --- incident lists, ascending pair index per particle ------------------------------
-  inc_offset.assign(n + 1, 0);
+  fill_to(inc_offset, n + 1, std::uint32_t(0));
   for (std::size_t k = 0; k < npairs; ++k) {
     ++inc_offset[pi[k] + 1];
     ++inc_offset[pj[k] + 1];
@@ -435,12 +461,14 @@ void NeighborList::build(const Particles& p) {
     auto coord = [&](std::size_t i, int d) {
       return static_cast<std::uint64_t>(std::min((p.pos[i][d] - glo[d]) * inv_h, 4.0e18));
     };
+#pragma omp parallel for schedule(static) num_threads(nthreads) if (nthreads > 1) reduction(max : cmax)
     for (std::size_t i = 0; i < n; ++i)
       for (int d = 0; d < 3; ++d) cmax = std::max(cmax, coord(i, d));
     sc.keys.resize(n);
     // Coarsen the coordinates if the box exceeds 21 bits per axis.
     const int bits = std::max(1, int(std::bit_width(cmax)));
     const int shift = std::max(0, bits - 21);
+#pragma omp parallel for schedule(static) num_threads(nthreads) if (nthreads > 1)
     for (std::size_t i = 0; i < n; ++i) {
       std::uint64_t k = 0;
       for (int d = 0; d < 3; ++d) {
@@ -476,11 +504,12 @@ void NeighborList::build(const Particles& p) {
   built_pairs_ = npairs;
   built_particles_ = n;
   fresh_.clear();
-  fresh_flag_.assign(n, 0);
+  fill_to(fresh_flag_, n, std::uint8_t(0));
   local_inc_.clear();
   local_keys_.clear();
   levels_ = nlev;
   ++builds_;
+  ++version_;
 }
 
 bool NeighborList::needs_rebuild(const Particles& p) const {

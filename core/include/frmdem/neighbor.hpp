@@ -87,6 +87,9 @@ class NeighborList {
 
   // Statistics for logs and benchmarks.
   std::uint64_t builds() const { return builds_; }
+  // Changes with every build or restore, and only then (builds() is set back
+  // by restore): what is derived from the built pairs is stale when it moves.
+  std::uint64_t version() const { return version_; }
   int levels() const { return levels_; }
   // Suggested order of particles for memory locality (cell order of the last
   // build); the owner of the particles may apply it with Particles::permute
@@ -101,7 +104,7 @@ class NeighborList {
   std::vector<double> radius_at_build_;
   std::vector<Id> id_at_build_;
   std::vector<Index> order_;
-  std::uint64_t builds_ = 0;
+  std::uint64_t builds_ = 0, version_ = 0;
   int levels_ = 0;
   // Local-update state, reset by build().
   std::size_t built_pairs_ = 0, built_particles_ = 0;
