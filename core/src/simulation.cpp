@@ -297,9 +297,13 @@ void Simulation::compute_forces(detail::Lap& lap, bool reset) {
 }
 
 // Each pair is evaluated once. With one thread its force goes straight onto
-// both particles in pair order; with several, results go to per-pair buffers
-// and each particle sums its pairs in ascending pair order, which is the same
-// order, so the answer is bit-identical whatever the thread count.
+// both particles in pair order. With several, each thread takes one range of
+// owners (pairs are sorted by owner, so a contiguous range of pairs) and adds
+// straight onto the particles that only its own pairs touch; the few others
+// ("gathered": a pair of an earlier range reaches them) get their pairs'
+// results from per-pair buffers afterwards, summed in ascending pair order.
+// Every particle thus sums its pairs in the one-thread order: the answer is
+// bit-identical whatever the thread count.
 // kBook, with breakage on: kMaxOnly finds the pass's largest normal force
 // (for the criterion's floor); kFull also gathers each particle's largest if
 // the criterion asks, and counts the pairs deep enough for an engulfed
@@ -311,11 +315,12 @@ void Simulation::pair_forces() {
   pair_fn_.resize(np);
   pair_ft_.resize(np);
   // Breakage takes a parent's contacts back off its neighbours: it needs every
-  // pair's force and torques.
-  const bool torques = kParallel || armed_;
+  // pair's force and torques. The threaded path also keeps them for the pairs
+  // of a gathered particle.
+  const bool torques = armed_;
   const bool store = torques || record_pair_forces_;
-  if (store) pair_f_.resize(np);
-  if (torques) {
+  if (store || kParallel) pair_f_.resize(np);
+  if (torques || kParallel) {
     pair_ti_.resize(np);
     pair_tj_.resize(np);
   }
@@ -338,23 +343,63 @@ void Simulation::pair_forces() {
   const double dt = dt_;
   double* mf = max_fn_in_pairs_ ? max_fn_.data() : nullptr;
   const bool count_deep = count_deep_;
-  std::size_t deep = 0;
-  double fn_max = 0;
 
-  // One touching pair's result onto the buffers and particles; both loops below use it.
-  auto take = [&](std::size_t k, Index i, Index j, const ContactResult& res, double dist, double ft, std::size_t& deep,
-                  double& fn_max) {
-    touching[k] = 1;
-    if constexpr (kBook == PairBook::kFull)
-      if (count_deep) deep += dist < std::max(st.r[i], st.r[j]);
-    if constexpr (kBook != PairBook::kNone) fn_max = std::max(fn_max, res.fn);
-    fnv[k] = res.fn;
-    ftv[k] = ft;
-    if constexpr (kParallel) {
-      pf[k] = res.force;
-      pti[k] = res.torque_i;
-      ptj[k] = res.torque_j;
+  // The law over pairs [k0, k1): `take(k, i, j, res, dist, ft)` for each
+  // touching pair in order; the others are marked apart. Without rolling
+  // resistance, on a CPU with AVX2, it runs vectorized over blocks of pairs
+  // (bit-identical results), each block's touching pairs then taken in order.
+  auto law = [&](std::size_t k0, std::size_t k1, auto&& take) {
+    if (!kRolling && detail::pair_block_vectorized()) {
+      constexpr std::size_t kB = detail::PairBlock::kSize;
+      detail::PairBlock blk;
+      for (std::size_t b0 = k0; b0 < k1; b0 += kB) {
+        const std::size_t m = std::min(kB, k1 - b0);
+        detail::pair_block(c, st, pi + b0, pj + b0, shear + b0, m, dt, blk);
+        std::size_t q = 0;
+        for (std::size_t kk = 0; kk < m; ++kk) {
+          const std::size_t k = b0 + kk;
+          if (q == blk.m || std::size_t(blk.idx[q]) != kk) {
+            touching[k] = 0;
+            fnv[k] = 0;
+            ftv[k] = 0;
+            continue;
+          }
+          ContactResult res;
+          res.force = Vec3(blk.fx[q], blk.fy[q], blk.fz[q]);
+          res.torque_i = Vec3(blk.tix[q], blk.tiy[q], blk.tiz[q]);
+          res.torque_j = Vec3(blk.tjx[q], blk.tjy[q], blk.tjz[q]);
+          res.fn = blk.fn[q];
+          take(k, pi[k], pj[k], res, blk.dist[q], blk.ft[q]);
+          ++q;
+        }
+      }
     } else {
+      for (std::size_t k = k0; k < k1; ++k) {
+        const Index i = pi[k], j = pj[k];
+        ContactResult res;
+        Vec3 nrm;
+        double dist = 0;
+        if (!detail::eval_pair<kRolling>(c, st, i, j, shear[k], dt, res, nrm, &dist)) {
+          touching[k] = 0;
+          fnv[k] = 0;
+          ftv[k] = 0;
+          continue;  // the gather skips pairs that do not touch: their buffers stay stale
+        }
+        take(k, i, j, res, dist, (res.force + res.fn * nrm).norm());
+      }
+    }
+  };
+
+  if constexpr (!kParallel) {
+    std::size_t deep = 0;
+    double fn_max = 0;
+    law(0, np, [&](std::size_t k, Index i, Index j, const ContactResult& res, double dist, double ft) {
+      touching[k] = 1;
+      if constexpr (kBook == PairBook::kFull)
+        if (count_deep) deep += dist < std::max(st.r[i], st.r[j]);
+      if constexpr (kBook != PairBook::kNone) fn_max = std::max(fn_max, res.fn);
+      fnv[k] = res.fn;
+      ftv[k] = ft;
       if (store) pf[k] = res.force;
       if (torques) {
         pti[k] = res.torque_i;
@@ -368,70 +413,77 @@ void Simulation::pair_forces() {
         mf[i] = std::max(mf[i], res.fn);
         mf[j] = std::max(mf[j], res.fn);
       }
-    }
-  };
-  // Without rolling resistance, on a CPU with AVX2, the law runs vectorized
-  // over blocks of pairs (bit-identical results), then each block's touching
-  // pairs are taken in order, so sums keep the pair order.
-  if (!kRolling && detail::pair_block_vectorized()) {
-    constexpr std::size_t kB = detail::PairBlock::kSize;
-    const std::size_t nb = (np + kB - 1) / kB;
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel) reduction(+ : deep) \
-    reduction(max : fn_max)
-    for (std::size_t b = 0; b < nb; ++b) {
-      detail::PairBlock blk;
-      const std::size_t k0 = b * kB, m = std::min(kB, np - k0);
-      detail::pair_block(c, st, pi + k0, pj + k0, shear + k0, m, dt, blk);
-      std::size_t q = 0;
-      for (std::size_t kk = 0; kk < m; ++kk) {
-        const std::size_t k = k0 + kk;
-        if (q == blk.m || std::size_t(blk.idx[q]) != kk) {
-          touching[k] = 0;
-          fnv[k] = 0;
-          ftv[k] = 0;
-          continue;
-        }
-        ContactResult res;
-        res.force = Vec3(blk.fx[q], blk.fy[q], blk.fz[q]);
-        res.torque_i = Vec3(blk.tix[q], blk.tiy[q], blk.tiz[q]);
-        res.torque_j = Vec3(blk.tjx[q], blk.tjy[q], blk.tjz[q]);
-        res.fn = blk.fn[q];
-        take(k, pi[k], pj[k], res, blk.dist[q], blk.ft[q], deep, fn_max);
-        ++q;
-      }
-    }
+    });
+    deep_pairs_ = deep;
+    max_fn_pass_ = fn_max;
   } else {
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (kParallel) reduction(+ : deep) \
-    reduction(max : fn_max)
-    for (std::size_t k = 0; k < np; ++k) {
-      const Index i = pi[k], j = pj[k];
-      ContactResult res;
-      Vec3 nrm;
-      double dist = 0;
-      if (!detail::eval_pair<kRolling>(c, st, i, j, shear[k], dt, res, nrm, &dist)) {
-        touching[k] = 0;
-        fnv[k] = 0;
-        ftv[k] = 0;
-        continue;  // the gather skips pairs that do not touch: their buffers stay stale
+    const int nr = settings_.threads;
+    prepare_split(nr);
+    const std::uint8_t* gathered = split_.gathered.data();
+    const std::size_t* lo = split_.lo.data();
+    std::vector<std::size_t> deep(nr + 1, 0);
+    std::vector<double> fn_max(nr + 1, 0.0);
+#pragma omp parallel num_threads(nr)
+    {
+      const int tid = omp_get_thread_num(), nt = omp_get_num_threads();
+      // OpenMP may give fewer threads than asked: a thread then takes several ranges.
+      for (int r = tid; r < nr; r += nt) {
+        std::size_t dr = 0;
+        double fr = 0;
+        law(lo[r], lo[r + 1], [&](std::size_t k, Index i, Index j, const ContactResult& res, double dist, double ft) {
+          touching[k] = 1;
+          if (count_deep) dr += dist < std::max(st.r[i], st.r[j]);
+          fr = std::max(fr, res.fn);
+          fnv[k] = res.fn;
+          ftv[k] = ft;
+          const bool gi = gathered[i], gj = gathered[j];
+          if (store || gi || gj) pf[k] = res.force;
+          if (torques || gi || gj) {
+            pti[k] = res.torque_i;
+            ptj[k] = res.torque_j;
+          }
+          if (!gi) {
+            f[i] += res.force;
+            t[i] += res.torque_i;
+            if (mf) mf[i] = std::max(mf[i], res.fn);
+          }
+          if (!gj) {
+            f[j] -= res.force;
+            t[j] += res.torque_j;
+            if (mf) mf[j] = std::max(mf[j], res.fn);
+          }
+        });
+        deep[r] = dr;
+        fn_max[r] = fr;
       }
-      take(k, i, j, res, dist, (res.force + res.fn * nrm).norm(), deep, fn_max);
     }
-  }
-  deep_pairs_ = deep;
-  max_fn_pass_ = fn_max;
-  if constexpr (kParallel) {
-    const std::size_t n = particles.size();
+    // Pairs added by breakage since the build are in no incidence list; they
+    // are evaluated here and added last, in order (below).
+    const std::size_t built = neighbors.built_pairs();
+    law(built, np, [&](std::size_t k, Index i, Index j, const ContactResult& res, double dist, double ft) {
+      touching[k] = 1;
+      if (count_deep) deep[nr] += dist < std::max(st.r[i], st.r[j]);
+      fn_max[nr] = std::max(fn_max[nr], res.fn);
+      fnv[k] = res.fn;
+      ftv[k] = ft;
+      pf[k] = res.force;
+      pti[k] = res.torque_i;
+      ptj[k] = res.torque_j;
+    });
     const std::uint32_t* off = neighbors.inc_offset.data();
     const std::uint32_t* inc = neighbors.inc.data();
-#pragma omp parallel for schedule(static) num_threads(settings_.threads)
-    for (std::size_t i = 0; i < n; ++i) {
+    const Index* gl = split_.gather.data();
+    const std::size_t ng = split_.gather.size();
+#pragma omp parallel for schedule(static) num_threads(nr)
+    for (std::size_t q = 0; q < ng; ++q) {
+      const Index i = gl[q];
       Vec3 fi = f[i], ti = t[i];
       double fmax = 0;
-      for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
-        const std::uint32_t k = inc[q] >> 1;
+      for (std::uint32_t e = off[i]; e < off[i + 1]; ++e) {
+        const std::uint32_t k = inc[e] >> 1;
         if (!touching[k]) continue;
         fmax = std::max(fmax, fnv[k]);
-        if (inc[q] & 1u) {
+        if (inc[e] & 1u) {
           fi -= pf[k];
           ti += ptj[k];
         } else {
@@ -443,10 +495,9 @@ void Simulation::pair_forces() {
       t[i] = ti;
       if (mf) mf[i] = fmax;
     }
-    // Pairs added by breakage since the build are in no incidence list. They
-    // come after all built pairs, so adding them last, in order, keeps each
-    // particle's sum in ascending pair order, as with one thread.
-    for (std::size_t k = neighbors.built_pairs(); k < np; ++k) {
+    // They come after all built pairs, so adding them last, in order, keeps
+    // each particle's sum in ascending pair order, as with one thread.
+    for (std::size_t k = built; k < np; ++k) {
       if (!touching[k]) continue;
       f[pi[k]] += pf[k];
       t[pi[k]] += pti[k];
@@ -457,7 +508,46 @@ void Simulation::pair_forces() {
         mf[pj[k]] = std::max(mf[pj[k]], fnv[k]);
       }
     }
+    std::size_t d = 0;
+    double fm = 0;
+    for (int r = 0; r <= nr; ++r) {
+      d += deep[r];
+      fm = std::max(fm, fn_max[r]);
+    }
+    deep_pairs_ = d;
+    max_fn_pass_ = fm;
   }
+}
+
+// The threaded pass's ranges for this build: `ranges` runs of owners with
+// about equal numbers of built pairs, each cut where an owner's pairs end,
+// and the particles some pair of an earlier range reaches. Recomputed only
+// when the list was built again (or the thread count changed).
+void Simulation::prepare_split(int ranges) {
+  if (split_.version == neighbors.version() && split_.ranges == ranges) return;
+  const std::size_t built = neighbors.built_pairs();
+  const std::size_t n = neighbors.inc_offset.empty() ? 0 : neighbors.inc_offset.size() - 1;
+  const Index* pi = neighbors.pi.data();
+  const Index* pj = neighbors.pj.data();
+  split_.lo.assign(ranges + 1, built);
+  split_.lo[0] = 0;
+  for (int r = 1; r < ranges; ++r) {
+    std::size_t k = std::max(split_.lo[r - 1], built * r / ranges);
+    while (k > split_.lo[r - 1] && k < built && pi[k] == pi[k - 1]) ++k;
+    split_.lo[r] = k;
+  }
+  split_.gathered.assign(n, 0);
+  for (int r = 0; r < ranges; ++r) {
+    // The owners of range r end before pi[lo[r+1]]: a pj past them is another range's particle.
+    const Index end = split_.lo[r + 1] < built ? pi[split_.lo[r + 1]] : static_cast<Index>(n);
+    for (std::size_t k = split_.lo[r]; k < split_.lo[r + 1]; ++k)
+      if (pj[k] >= end) split_.gathered[pj[k]] = 1;
+  }
+  split_.gather.clear();
+  for (std::size_t i = 0; i < n; ++i)
+    if (split_.gathered[i]) split_.gather.push_back(static_cast<Index>(i));
+  split_.version = neighbors.version();
+  split_.ranges = ranges;
 }
 
 ContactResult Simulation::wall_contact(BoundarySlot& b, const WallContacts& wc, std::size_t k, bool rolling) {

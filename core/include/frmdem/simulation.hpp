@@ -307,6 +307,18 @@ class Simulation {
   std::uint64_t built_at_step_ = UINT64_MAX;  // step of the last neighbour build
   // Per-pair results (threaded path) and magnitudes (both paths).
   std::vector<Vec3> pair_f_, pair_ti_, pair_tj_;
+  // The threaded pair pass's split of the built pairs (see pair_forces): one
+  // range of owners per thread, cut where a particle's owned pairs end, and
+  // the particles that also get forces from another range's pairs
+  // ("gathered": summed from per-pair buffers afterwards, in pair order).
+  struct PairSplit {
+    std::uint64_t version = ~std::uint64_t(0);
+    int ranges = 0;
+    std::vector<std::size_t> lo;         // ranges + 1 pair bounds
+    std::vector<std::uint8_t> gathered;  // per particle of the build
+    std::vector<Index> gather;           // the gathered particles, ascending
+  } split_;
+  void prepare_split(int ranges);
   std::vector<double> pair_fn_, pair_ft_;
   // Breakage.
   BreakageSetup breakage_;
