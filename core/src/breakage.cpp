@@ -130,11 +130,14 @@ void Simulation::check_breakage(detail::Lap& lap) {
   lap(phase_.criteria);
   if (failing_.empty()) return;
   // Refuse a cascade before it fills the memory: the run stops with a checkpoint.
+  // The limit is also reached by steady breakage (1 event at a time at 2 MPa),
+  // so the message names both ways on.
   if (breakage_.max_particles > 0 && particles.size() + 13 * failing_.size() > breakage_.max_particles)
     throw std::runtime_error(fmt::format(
-        "breakage cascade: {} particles fail at once at {} particles after {} events; more would pass "
-        "breakage.max_particles = {} (daughters breaking again at once: see breakage.min_age)",
-        failing_.size(), particles.size(), totals_.events, breakage_.max_particles));
+        "breakage.max_particles = {} reached: {} particle(s) failing at {} particles after {} events would pass "
+        "it. If the run needs more particles, raise breakage.max_particles (0: 50 x the initial count); if "
+        "daughters break again at once (a cascade), see breakage.min_age",
+        breakage_.max_particles, failing_.size(), particles.size(), totals_.events));
   break_particles(failing_);
   broke_this_pass_ = true;
   lap(phase_.layouts);

@@ -743,8 +743,9 @@ double Simulation::max_contact_omega_dt() const {
 std::optional<Blowup> Simulation::check_health() const {
   const auto& p = particles;
   if (breakage_.max_particles > 0 && p.size() > breakage_.max_particles)
-    return Blowup{fmt::format("breakage cascade: {} particles after {} events, more than breakage.max_particles = {} "
-                              "(daughters breaking again at once; see breakage.min_age)",
+    return Blowup{fmt::format("{} particles after {} events, more than breakage.max_particles = {}: raise it if "
+                              "the run needs more particles; if daughters break again at once (a cascade), see "
+                              "breakage.min_age",
                               p.size(), totals_.events, breakage_.max_particles)};
   const Vec3 lo = settings_.domain_lo, hi = settings_.domain_hi;
   for (std::size_t i = 0; i < p.size(); ++i) {

@@ -460,6 +460,44 @@ TEST(Breakage, ForceFloorDefersAJumpPastItByOneStep) {
   EXPECT_EQ(event_step[0], event_step[1] + 1);
 }
 
+// breakage.max_particles stops the step before an event would pass it, and
+// the message says what reached it and both ways on; at the limit exactly
+// the event goes through (two grains, one DFM event: 2 + 13 = 15).
+TEST(Breakage, MaxParticlesStopsBeforeAnEventWouldPassIt) {
+  for (const std::size_t limit : {14u, 15u}) {
+    Simulation sim;
+    sim.set_gravity(Vec3::Zero());
+    ParticleInit anvil = test::sphere(Vec3::Zero(), 1e-3);
+    anvil.flags |= kFlagUnbreakable;  // one event, not two
+    sim.add_particle(anvil);
+    sim.add_particle(test::sphere(Vec3(2.001e-3, 0, 0), 1e-3, Vec3(-1, 0, 0)));
+    BreakageSetup b = setup("dfm", "{}", "{sigma_lim_0: 1 Pa}");
+    b.always_armed = true;
+    b.max_particles = limit;
+    sim.set_breakage(b);
+    sim.init();
+    std::string error;
+    try {
+      for (int s = 0; s < 2000 && sim.breakage_totals().events == 0; ++s) sim.step();
+    } catch (const std::runtime_error& e) {
+      error = e.what();
+    }
+    if (limit == 14) {
+      EXPECT_NE(error.find("breakage.max_particles = 14 reached: 1 particle(s) failing at 2 particles after 0 events"),
+                std::string::npos)
+          << error;
+      EXPECT_NE(error.find("raise breakage.max_particles"), std::string::npos) << error;
+      EXPECT_EQ(sim.particles.size(), 2u);
+      EXPECT_EQ(sim.breakage_totals().events, 0u);
+    } else {
+      EXPECT_EQ(error, "");
+      EXPECT_EQ(sim.particles.size(), 15u);
+      EXPECT_EQ(sim.breakage_totals().events, 1u);
+      EXPECT_FALSE(sim.check_health().has_value());
+    }
+  }
+}
+
 // Far below the floor a caller cannot break particles: nothing was kept to
 // take their contacts off the neighbours with, and the kernel says so.
 TEST(Breakage, BreakingFromOutsideFarBelowTheFloorIsRefused) {
