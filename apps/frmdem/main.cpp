@@ -77,6 +77,9 @@ int main(int argc, char** argv) {
   run->add_option("--checkpoint-every", checkpoint_every,
                   "write a checkpoint every this many wall-clock seconds (overrides output.checkpoint_every; 0: none)")
       ->check(CLI::NonNegativeNumber);
+  std::size_t max_particles = 0;
+  run->add_option("--max-particles", max_particles,
+                  "overrides breakage.max_particles; a run stopped on that limit resumes with a higher one");
 
   std::string check_file;
   auto* check = app.add_subcommand("check", "validate a YAML run file without running it");
@@ -93,6 +96,9 @@ int main(int argc, char** argv) {
                        "wall-clock seconds between each run's checkpoints, so an interrupted run resumes (0: none)")
       ->default_val(600)
       ->check(CLI::NonNegativeNumber);
+  campaign->add_option("--max-particles", max_particles,
+                       "passed to every run: overrides breakage.max_particles without changing the run files, so "
+                       "runs stopped on that limit resume with a higher one");
   bool dry_run = false;
   campaign->add_flag("--quiet", quiet, "no progress lines");
   campaign->add_flag("--dry-run", dry_run, "write and validate the run files, run nothing");
@@ -133,6 +139,7 @@ int main(int argc, char** argv) {
       opt.quiet = quiet;
       opt.resume = resume;
       opt.checkpoint_every = checkpoint_every;
+      opt.max_particles = max_particles;
       return execute_run(spec, reg, opt);
     }
     if (*check) {
@@ -152,6 +159,7 @@ int main(int argc, char** argv) {
       opt.out_dir = campaign_out;
       opt.jobs = jobs;
       opt.checkpoint_every = campaign_checkpoint;
+      opt.max_particles = max_particles;
       opt.quiet = quiet;
       opt.dry_run = dry_run;
       opt.compare_only = compare_only;

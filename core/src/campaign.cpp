@@ -327,9 +327,11 @@ int run_campaign(const CampaignSpec& spec, PluginRegistry& registry, const Campa
       if (j.skip) continue;
       const auto t0 = std::chrono::steady_clock::now();
       const std::string cmd =
-          fmt::format("'{}' run '{}' --out '{}' --threads {} --checkpoint-every {:.17g} --quiet{} > '{}' 2>&1",
+          fmt::format("'{}' run '{}' --out '{}' --threads {} --checkpoint-every {:.17g} --quiet{}{} > '{}' 2>&1",
                       options.frmdem_exe.string(), j.file.string(), j.folder.string(), spec.threads,
-                      options.checkpoint_every, j.resume ? " --resume" : "", (j.folder / "stdout.txt").string());
+                      options.checkpoint_every, j.resume ? " --resume" : "",
+                      options.max_particles > 0 ? fmt::format(" --max-particles {}", options.max_particles) : "",
+                      (j.folder / "stdout.txt").string());
       if (stop || g_interrupted) return;
       const int rc = shell(cmd);
       j.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : 128;

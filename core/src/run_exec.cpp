@@ -702,7 +702,12 @@ bool resumable_checkpoint(const fs::path& run_folder, const RunSpec& spec) {
 
 int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions& options) {
   // Everything that can fail on input fails before the folder is touched.
-  std::unique_ptr<Simulation> sim = build_simulation(spec, registry);
+  RunSpec limited;
+  if (options.max_particles > 0) {
+    limited = spec;
+    limited.breakage_max_particles = options.max_particles;
+  }
+  std::unique_ptr<Simulation> sim = build_simulation(options.max_particles > 0 ? limited : spec, registry);
   if (options.threads > 0) sim->set_threads(options.threads);
   sim->set_max_overlap(spec.output.quantity("max_overlap"));
   sim->set_breakage_active(false);  // each stage says whether particles break
@@ -737,6 +742,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     resolved["frmdem_version"] = FRMDEM_VERSION;
     resolved["source_file"] = fs::absolute(spec.file).lexically_normal().string();
     if (options.threads > 0) resolved["threads"] = options.threads;
+    if (options.max_particles > 0 && resolved["breakage"]) resolved["breakage"]["max_particles"] = options.max_particles;
     fs::create_directories(dir);
     YAML::Emitter em;
     em << resolved;
@@ -823,6 +829,11 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                         sim->settings().threads, dir.string()),
             !quiet);
   }
+  if (options.max_particles > 0 && sim->breakage_configured())
+    out.log(fmt::format("breakage.max_particles = {} from the command line (the file says {}; 0 is 50 x the initial "
+                        "count)",
+                        options.max_particles, spec.breakage_max_particles),
+            !quiet);
 
   g_signal.store(0);
   auto old_int = std::signal(SIGINT, on_signal);

@@ -2,6 +2,7 @@
 // two platens breaks when its largest contact force reaches sigma_lim A_f.
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -128,5 +129,54 @@ TEST(CrushSingle, EveryCriterionAndLayoutByTheirNameOnly) {
       }
     }
   }
+  fs::remove_all(dir);
+}
+
+// breakage.max_particles is a guard, so --max-particles is not part of what
+// a checkpoint must match: a run interrupted before its event (as SIGTERM
+// would: FRMDEM_STOP_AT_STEP) resumes with a higher limit than its file's,
+// and completes; the file's limit alone stops the event (exit 3), and its
+// blowup checkpoint is not resumable. One grain into 14 DFM daughters: 10
+// stops it, 14 lets it through.
+TEST(CrushSingle, MaxParticlesFromTheCommandLineAndResume) {
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_crush_limit_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ifstream in(FRMDEM_SOURCE_DIR "/examples/crush_single.yaml");
+  std::string yaml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string from = "from: data/single_sphere.xyzr";
+  ASSERT_NE(yaml.find(from), std::string::npos);
+  yaml.replace(yaml.find(from), from.size(), "from: " FRMDEM_SOURCE_DIR "/examples/data/single_sphere.xyzr");
+  const std::string layout = "  layout: {type: dfm, orientation: fixed}\n";
+  ASSERT_NE(yaml.find(layout), std::string::npos);
+  yaml.replace(yaml.find(layout), layout.size(), layout + "  max_particles: 10\n");
+  std::ofstream(dir / "run.yaml") << yaml;
+  auto run = [&](const std::string& env, const std::string& out, const std::string& extra) {
+    const std::string cmd = env + " '" FRMDEM_BINARY_DIR "/bin/frmdem' run '" + (dir / "run.yaml").string() +
+                            "' --quiet --out '" + (dir / out).string() + "'" + extra + " >> '" + dir.string() +
+                            "/cmd.log' 2>&1";
+    const int rc = std::system(cmd.c_str());
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  };
+  auto summary = [&](const std::string& out) { return nlohmann::json::parse(std::ifstream(dir / out / "summary.json")); };
+  // The file's limit: the event would pass it.
+  ASSERT_EQ(run("", "a", ""), 3) << "the 14 daughters would pass 10";
+  EXPECT_EQ(summary("a")["breakage"]["events"], 0);
+  EXPECT_NE(run("", "a", " --resume --max-particles 14"), 0) << "a blowup checkpoint is for diagnosis only";
+  // Interrupted at step 1000, before the event (step 4625 above), then resumed with 14.
+  ASSERT_EQ(run("FRMDEM_STOP_AT_STEP=1000", "b", ""), 130);
+  EXPECT_EQ(summary("b")["status"], "interrupted");
+  ASSERT_EQ(run("", "b", " --resume --max-particles 14"), 0);
+  const auto s = summary("b");
+  EXPECT_EQ(s["breakage"]["events"], 1);
+  EXPECT_EQ(s["particles"], 14);
+  std::ifstream lg(dir / "b" / "log.txt");
+  const std::string log((std::istreambuf_iterator<char>(lg)), std::istreambuf_iterator<char>());
+  EXPECT_NE(log.find("breakage.max_particles = 14 from the command line (the file says 10"), std::string::npos)
+      << log;
+  // A fresh run with the higher limit from the start ends the same.
+  ASSERT_EQ(run("", "c", " --max-particles 14"), 0);
+  EXPECT_EQ(summary("c")["breakage"]["first_event"]["step"], s["breakage"]["first_event"]["step"]);
+  EXPECT_EQ(summary("c")["breakage"]["first_event"]["value"], s["breakage"]["first_event"]["value"]);
   fs::remove_all(dir);
 }

@@ -54,6 +54,7 @@ struct CampaignOptions {
   // touch no run file and run nothing, so runs still going are not disturbed.
   bool compare_only = false;
   double checkpoint_every = 600;  // wall seconds between each run's checkpoints (0: none), so a kill loses little
+  std::size_t max_particles = 0;  // > 0: every run's --max-particles (the run files stay as they are)
 };
 
 // Writes every run file (and validates it), runs those not already completed

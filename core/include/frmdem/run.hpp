@@ -20,6 +20,10 @@ struct RunOptions {
   bool quiet = false;             // no progress lines on stdout
   bool resume = false;            // continue from <out_dir>/checkpoint/
   double checkpoint_every = -1;   // wall seconds; >= 0 overrides output.checkpoint_every
+  // > 0 overrides breakage.max_particles. A guard, not physics: like threads
+  // it is not part of the configuration a checkpoint must match, so a run
+  // stopped on the limit can resume with a higher one.
+  std::size_t max_particles = 0;
 };
 
 struct StageSpec {
