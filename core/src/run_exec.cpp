@@ -514,6 +514,16 @@ RunTimes times_from(const nlohmann::json& j) {
   return t;
 }
 
+// A whole checkpoint folder that a resume may continue from.
+bool resumable_folder(const fs::path& ck) {
+  try {
+    const YAML::Node st = YAML::LoadFile((ck / "state.yaml").string());
+    return st["resumable"] && st["resumable"].as<bool>();
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 void write_checkpoint(const fs::path& dir, const Simulation& sim, const std::string& why, bool resumable,
                       const nlohmann::json& run, const std::string& config) {
   const fs::path final_dir = dir / "checkpoint";
@@ -548,16 +558,27 @@ void write_checkpoint(const fs::path& dir, const Simulation& sim, const std::str
   YAML::Emitter em;
   em << st;
   io::write_file_atomic(tmp / "state.yaml", std::string(em.c_str()) + "\n");  // last: its presence marks a whole folder
+  // A blow-up's checkpoint is for diagnosis; the resumable one it replaces is
+  // kept beside it as checkpoint.resumable/, so a run stopped by a guard that
+  // can be raised (--max-particles) goes on from there instead of over. A new
+  // resumable checkpoint makes that older one useless.
+  const fs::path kept = dir / "checkpoint.resumable";
+  if (resumable) fs::remove_all(kept);
   if (fs::exists(final_dir)) {
+    const bool keep = !resumable && resumable_folder(final_dir);
+    if (keep) fs::remove_all(kept);
     // One atomic exchange where the file system has it; else two renames.
     if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, final_dir.c_str(), RENAME_EXCHANGE) != 0) {
       const fs::path old = dir / fmt::format("checkpoint.old-{}", ::getpid());
       fs::remove_all(old);
       fs::rename(final_dir, old);
       fs::rename(tmp, final_dir);
-      fs::remove_all(old);
+      if (keep) fs::rename(old, kept);
+      else fs::remove_all(old);
+    } else if (keep) {
+      fs::rename(tmp, kept);  // the previous checkpoint, after the exchange
     }
-    fs::remove_all(tmp);  // the previous checkpoint, after an exchange
+    fs::remove_all(tmp);
   } else {
     fs::rename(tmp, final_dir);
   }
@@ -583,11 +604,18 @@ Checkpoint read_checkpoint(const fs::path& run_dir, const std::string& config) {
   } catch (const YAML::Exception& e) {
     throw io::FileError(sf, e.mark.line + 1, "corrupt checkpoint file: " + e.msg);
   }
-  if (!c.state["resumable"] || !c.state["resumable"].as<bool>())
-    throw std::runtime_error(fmt::format("cannot resume: {} was written at a {} (step {}); it is kept for diagnosis, "
-                                         "and a resume would only repeat it",
-                                         c.dir.string(), c.state["reason"].as<std::string>("?"),
-                                         c.state["step"].as<std::string>("?")));
+  if (!c.state["resumable"] || !c.state["resumable"].as<bool>()) {
+    const fs::path kept = run_dir / "checkpoint.resumable";
+    throw std::runtime_error(fmt::format(
+        "cannot resume: {} was written at a {} (step {}); it is kept for diagnosis, and a resume would only repeat "
+        "it{}",
+        c.dir.string(), c.state["reason"].as<std::string>("?"), c.state["step"].as<std::string>("?"),
+        resumable_folder(kept)
+            ? fmt::format(". The last resumable checkpoint before it is {}: to go on from there (with a guard "
+                          "raised, e.g. --max-particles), move it to {}",
+                          kept.string(), c.dir.string())
+            : ""));
+  }
   const fs::path cf = c.dir / "config.yaml";
   std::ifstream in(cf);
   if (!in) throw io::FileError(cf, 0, "cannot open the checkpoint file");
@@ -749,6 +777,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     io::write_file_atomic(dir / "config.resolved.yaml", std::string(em.c_str()) + "\n");
     // An earlier run's checkpoint would not match the files this run rewrites.
     fs::remove_all(dir / "checkpoint");
+    fs::remove_all(dir / "checkpoint.resumable");
   }
   FrameExtras extras;
   extras.force_chains = spec.force_chains;
@@ -1214,6 +1243,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
     io::write_packing(dir / "packing.csv", sim->particles,
                       {{"run", spec.name}, {"time", fmt::format("{:.17g}", sim->time())}});
     fs::remove_all(dir / "checkpoint");  // done: nothing to resume
+    fs::remove_all(dir / "checkpoint.resumable");
   }
   sim->bus.publish(RunEnd{*sim, status});
   nlohmann::json summary = {

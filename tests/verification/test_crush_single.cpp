@@ -178,5 +178,23 @@ TEST(CrushSingle, MaxParticlesFromTheCommandLineAndResume) {
   ASSERT_EQ(run("", "c", " --max-particles 14"), 0);
   EXPECT_EQ(summary("c")["breakage"]["first_event"]["step"], s["breakage"]["first_event"]["step"]);
   EXPECT_EQ(summary("c")["breakage"]["first_event"]["value"], s["breakage"]["first_event"]["value"]);
+  EXPECT_FALSE(fs::exists(dir / "c" / "checkpoint.resumable"));
+  // Interrupted at step 1000, resumed with the file's limit: the blow-up keeps
+  // the step-1000 checkpoint beside its own, and the message says how to use it.
+  ASSERT_EQ(run("FRMDEM_STOP_AT_STEP=1000", "d", ""), 130);
+  ASSERT_EQ(run("", "d", " --resume"), 3);
+  ASSERT_TRUE(fs::exists(dir / "d" / "checkpoint.resumable" / "state.yaml"));
+  EXPECT_EQ(run("", "d", " --resume --max-particles 14"), 2) << "checkpoint/ is the blow-up's";
+  std::ifstream cl(dir / "cmd.log");
+  const std::string cmdlog((std::istreambuf_iterator<char>(cl)), std::istreambuf_iterator<char>());
+  EXPECT_NE(cmdlog.find("The last resumable checkpoint before it is " + (dir / "d" / "checkpoint.resumable").string()),
+            std::string::npos)
+      << cmdlog;
+  fs::remove_all(dir / "d" / "checkpoint");
+  fs::rename(dir / "d" / "checkpoint.resumable", dir / "d" / "checkpoint");
+  ASSERT_EQ(run("", "d", " --resume --max-particles 14"), 0);
+  EXPECT_EQ(summary("d")["breakage"]["first_event"]["step"], s["breakage"]["first_event"]["step"]);
+  EXPECT_EQ(summary("d")["breakage"]["first_event"]["value"], s["breakage"]["first_event"]["value"]);
+  EXPECT_EQ(summary("d")["particles"], 14);
   fs::remove_all(dir);
 }
