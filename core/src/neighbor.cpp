@@ -52,17 +52,23 @@ inline int clamp_int(double f, int lo, int hi) {
   return static_cast<int>(f);
 }
 
-// Sorts the short run v[0..n) ascending (neighbour runs are typically < 20).
-// v.assign(n, x), but growing the capacity by half again when it must grow:
+// Room for n elements, growing the capacity by half again when it must grow:
 // the pair count creeps up build after build as a specimen compacts, and an
 // exact reallocation each time costs fresh pages (544 page faults a build for
 // the shear of cylinder30k, a quarter of the build's time).
+template <class V>
+void grow_capacity(V& v, std::size_t n) {
+  if (v.capacity() < n) v.reserve(std::max(n, v.capacity() + v.capacity() / 2));
+}
+
+// v.assign(n, x) with that growth.
 template <class V, class T>
 void fill_to(V& v, std::size_t n, const T& x) {
-  if (v.capacity() < n) v.reserve(std::max(n, v.capacity() + v.capacity() / 2));
+  grow_capacity(v, n);
   v.assign(n, x);
 }
 
+// Sorts the short run v[0..n) ascending (neighbour runs are typically < 20).
 inline void sort_run(Index* v, std::size_t n) {
   if (n > 32) {
     std::sort(v, v + n);
@@ -368,8 +374,8 @@ void NeighborList::build(const Particles& p) {
   }
   // Each owner's run on its own: threads cannot change the result. The
   // history starts at zero here, run by run, rather than in another pass.
-  if (sc.shear.capacity() < npairs) sc.shear.reserve(std::max(npairs, sc.shear.capacity() * 3 / 2));
-  if (sc.touching.capacity() < npairs) sc.touching.reserve(std::max(npairs, sc.touching.capacity() * 3 / 2));
+  grow_capacity(sc.shear, npairs);
+  grow_capacity(sc.touching, npairs);
   sc.shear.resize(npairs);
   sc.touching.resize(npairs);
   {

@@ -563,10 +563,9 @@ void write_checkpoint(const fs::path& dir, const Simulation& sim, const std::str
   // can be raised (--max-particles) goes on from there instead of over. A new
   // resumable checkpoint makes that older one useless.
   const fs::path kept = dir / "checkpoint.resumable";
-  if (resumable) fs::remove_all(kept);
+  const bool keep = !resumable && fs::exists(final_dir) && resumable_folder(final_dir);
+  if (resumable || keep) fs::remove_all(kept);
   if (fs::exists(final_dir)) {
-    const bool keep = !resumable && resumable_folder(final_dir);
-    if (keep) fs::remove_all(kept);
     // One atomic exchange where the file system has it; else two renames.
     if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, final_dir.c_str(), RENAME_EXCHANGE) != 0) {
       const fs::path old = dir / fmt::format("checkpoint.old-{}", ::getpid());

@@ -421,8 +421,11 @@ void Simulation::pair_forces() {
     prepare_split(nr);
     const std::uint8_t* gathered = split_.gathered.data();
     const std::size_t* lo = split_.lo.data();
-    std::vector<std::size_t> deep(nr + 1, 0);
-    std::vector<double> fn_max(nr + 1, 0.0);
+    // Reused from step to step: no allocation in the pass.
+    std::vector<std::size_t>& deep = split_.deep;
+    std::vector<double>& fn_max = split_.fn_max;
+    deep.assign(nr + 1, 0);
+    fn_max.assign(nr + 1, 0.0);
 #pragma omp parallel num_threads(nr)
     {
       const int tid = omp_get_thread_num(), nt = omp_get_num_threads();

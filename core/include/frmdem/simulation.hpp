@@ -317,6 +317,8 @@ class Simulation {
     std::vector<std::size_t> lo;         // ranges + 1 pair bounds
     std::vector<std::uint8_t> gathered;  // per particle of the build
     std::vector<Index> gather;           // the gathered particles, ascending
+    std::vector<std::size_t> deep;       // per range (and the pairs since the build): deep pairs found
+    std::vector<double> fn_max;          // per range: largest normal force
   } split_;
   void prepare_split(int ranges);
   std::vector<double> pair_fn_, pair_ft_;
