@@ -29,6 +29,9 @@ int run_bench(const BenchOptions& o, PluginRegistry& registry) {
   sim.add_boundary("bottom", registry.make_boundary("platen", config::validate(plane, pp, "<bench>", "bottom")));
   sim.add_boundary("wall", registry.make_boundary("cylinder", config::validate(cyl, cp, "<bench>", "wall")));
   sim.init();
+  // Nothing here reads the pairs' force magnitudes (no output, breakage or
+  // balance check), and LAMMPS keeps none either.
+  sim.record_pair_magnitudes(false);
   sim.set_phase_times({});  // the stepping loop only
   const auto t0 = std::chrono::steady_clock::now();
   for (long s = 0; s < o.steps; ++s) sim.step();
@@ -38,8 +41,8 @@ int run_bench(const BenchOptions& o, PluginRegistry& registry) {
     return 3;
   }
   const double n = static_cast<double>(sim.particles.size());
-  fmt::print("  dt {:.3g} s, skin {:.3g} m, {} neighbour levels, {} builds, {} contacts, {} wall contacts, KE {:.4e} J\n",
-             sim.dt(), sim.settings().skin, sim.neighbors.levels(), sim.neighbors.builds(), sim.pair_contacts(),
+  fmt::print("  dt {:.3g} s, skin {:.3g} m, {} neighbour levels, {} builds, {} pairs, {} contacts, {} wall contacts, KE {:.4e} J\n",
+             sim.dt(), sim.settings().skin, sim.neighbors.levels(), sim.neighbors.builds(), sim.neighbors.size(), sim.pair_contacts(),
              sim.wall_contact_count(), sim.kinetic_energy());
   const PhaseTimes& ph = sim.phase_times();
   fmt::print("  time: pairs {:.1f} %, walls {:.1f} %, neighbors {:.1f} %, integrate {:.1f} %, boundaries {:.1f} %\n",

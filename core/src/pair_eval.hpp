@@ -53,6 +53,8 @@ struct PairBlock {
   double fn[kSize], ft[kSize];                // normal and tangential magnitudes
   double dist[kSize];                         // centre distance
   double sx[kSize], sy[kSize], sz[kSize];     // updated history (already written back)
+  double dx[kSize], dy[kSize], dz[kSize];     // x_j - x_i (the kernel's own)
+  double ri[kSize], rj[kSize], minv[kSize];   // radii, sum of inverse masses (the kernel's own)
 };
 
 // eval_pair<false> of pairs (pi[k], pj[k]), k < n <= PairBlock::kSize, with

@@ -6,7 +6,9 @@
 // multiply-add that the scalar law does not; the clones differ only in width.
 #include "pair_eval.hpp"
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 
 namespace frmdem::detail {
 
@@ -27,7 +29,9 @@ void kernel(const ContactConstants& c, const double* __restrict x, const double*
             PairBlock* __restrict outp) {
   PairBlock& out = *outp;
   const double e_star = c.e_star, g_star = c.g_star, eta = c.eta, mu = c.friction, ton = c.t_over_n;
-  // Pass 1 (scalar): which pairs touch; the histories of the others are cleared.
+  // Pass 1 (scalar): which pairs touch; the histories of the others are
+  // cleared. Without a branch on it: whether a pair touches is close to random.
+  // (AVX-512 gathers and compress here made the whole step 6 % slower.)
   std::size_t m = 0;
   for (std::size_t k = 0; k < n; ++k) {
     const std::size_t i = 3 * std::size_t(pi[k]), j = 3 * std::size_t(pj[k]);
@@ -35,14 +39,22 @@ void kernel(const ContactConstants& c, const double* __restrict x, const double*
     const double rs = r[pi[k]] + r[pj[k]];
     const double d2 = (dx * dx + dy * dy) + dz * dz;
     const double minv = im[pi[k]] + im[pj[k]];
-    if (d2 >= rs * rs || minv == 0) {
-      sh[3 * k] = sh[3 * k + 1] = sh[3 * k + 2] = 0;
-      continue;
-    }
+    const bool apart = (d2 >= rs * rs) | (minv == 0);
+    // A bit mask, not a select: the compiler turns a select back into a branch.
+    const std::uint64_t keep = std::uint64_t(0) - std::uint64_t(!apart);
+    for (int c3 = 0; c3 < 3; ++c3)
+      sh[3 * k + c3] = std::bit_cast<double>(std::bit_cast<std::uint64_t>(sh[3 * k + c3]) & keep);
     out.idx[m] = static_cast<int>(k);
     out.pk[m] = static_cast<int>(pi[k]);
     out.qk[m] = static_cast<int>(pj[k]);
-    ++m;
+    // What pass 2 would otherwise gather again, kept while it is in registers.
+    out.dx[m] = dx;
+    out.dy[m] = dy;
+    out.dz[m] = dz;
+    out.ri[m] = r[pi[k]];
+    out.rj[m] = r[pj[k]];
+    out.minv[m] = minv;
+    m += !apart;
   }
   out.m = m;
   const int* __restrict idx = out.idx;
@@ -53,11 +65,11 @@ void kernel(const ContactConstants& c, const double* __restrict x, const double*
     // Signed 32-bit indices: what the gather instructions take (particle counts are far below 2^31 / 3).
     const int pk = pks[q], qk = qks[q], h = 3 * idx[q];
     const int i = 3 * pk, j = 3 * qk;
-    const double ri = r[pk], rj = r[qk];
-    const double dx = x[j] - x[i], dy = x[j + 1] - x[i + 1], dz = x[j + 2] - x[i + 2];
+    const double ri = out.ri[q], rj = out.rj[q];
+    const double dx = out.dx[q], dy = out.dy[q], dz = out.dz[q];
     const double rs = ri + rj;
     const double d2 = (dx * dx + dy * dy) + dz * dz;
-    const double minv = im[pk] + im[qk];
+    const double minv = out.minv[q];
     const double dist = std::sqrt(d2);
     const double delta = rs - dist;
     const double nx = dx / dist, ny = dy / dist, nz = dz / dist;

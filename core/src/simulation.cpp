@@ -326,6 +326,9 @@ void Simulation::pair_forces() {
   }
   pair_forces_valid_ = store;
   pair_torques_valid_ = torques;
+  // The threaded gather reads the magnitudes; breakage keeps them for its local passes.
+  const bool mags = kParallel || record_pair_magnitudes_ || breakage_active_ || store;
+  pair_magnitudes_valid_ = mags;
   const Index* pi = neighbors.pi.data();
   const Index* pj = neighbors.pj.data();
   Vec3* shear = neighbors.shear.data();
@@ -350,27 +353,32 @@ void Simulation::pair_forces() {
   // (bit-identical results), each block's touching pairs then taken in order.
   auto law = [&](std::size_t k0, std::size_t k1, auto&& take) {
     if (!kRolling && detail::pair_block_vectorized()) {
-      constexpr std::size_t kB = detail::PairBlock::kSize;
+      constexpr std::size_t kB = detail::PairBlock::kSize, kAhead = 8;
       detail::PairBlock blk;
       for (std::size_t b0 = k0; b0 < k1; b0 += kB) {
         const std::size_t m = std::min(kB, k1 - b0);
         detail::pair_block(c, st, pi + b0, pj + b0, shear + b0, m, dt, blk);
-        std::size_t q = 0;
-        for (std::size_t kk = 0; kk < m; ++kk) {
-          const std::size_t k = b0 + kk;
-          if (q == blk.m || std::size_t(blk.idx[q]) != kk) {
-            touching[k] = 0;
-            fnv[k] = 0;
-            ftv[k] = 0;
-            continue;
+        // All marked apart first, then the touching ones taken in order: no
+        // branch on which pairs touch (a third of them do not, at random).
+        std::fill_n(touching + b0, m, std::uint8_t(0));
+        if (mags) {
+          std::fill_n(fnv + b0, m, 0.0);
+          std::fill_n(ftv + b0, m, 0.0);
+        }
+        for (std::size_t q = 0; q < blk.m; ++q) {
+          // The force and torque of j, not i's neighbour in memory, miss the cache
+          // most: fetched a few pairs ahead.
+          if (q + kAhead < blk.m) {
+            __builtin_prefetch(f + blk.qk[q + kAhead], 1, 3);
+            __builtin_prefetch(t + blk.qk[q + kAhead], 1, 3);
           }
+          const std::size_t k = b0 + std::size_t(blk.idx[q]);
           ContactResult res;
           res.force = Vec3(blk.fx[q], blk.fy[q], blk.fz[q]);
           res.torque_i = Vec3(blk.tix[q], blk.tiy[q], blk.tiz[q]);
           res.torque_j = Vec3(blk.tjx[q], blk.tjy[q], blk.tjz[q]);
           res.fn = blk.fn[q];
-          take(k, pi[k], pj[k], res, blk.dist[q], blk.ft[q]);
-          ++q;
+          take(k, Index(blk.pk[q]), Index(blk.qk[q]), res, blk.dist[q], blk.ft[q]);
         }
       }
     } else {
@@ -381,8 +389,7 @@ void Simulation::pair_forces() {
         double dist = 0;
         if (!detail::eval_pair<kRolling>(c, st, i, j, shear[k], dt, res, nrm, &dist)) {
           touching[k] = 0;
-          fnv[k] = 0;
-          ftv[k] = 0;
+          if (mags) fnv[k] = ftv[k] = 0;
           continue;  // the gather skips pairs that do not touch: their buffers stay stale
         }
         take(k, i, j, res, dist, (res.force + res.fn * nrm).norm());
@@ -398,8 +405,10 @@ void Simulation::pair_forces() {
       if constexpr (kBook == PairBook::kFull)
         if (count_deep) deep += dist < std::max(st.r[i], st.r[j]);
       if constexpr (kBook != PairBook::kNone) fn_max = std::max(fn_max, res.fn);
-      fnv[k] = res.fn;
-      ftv[k] = ft;
+      if (mags) {
+        fnv[k] = res.fn;
+        ftv[k] = ft;
+      }
       if (store) pf[k] = res.force;
       if (torques) {
         pti[k] = res.torque_i;
@@ -574,7 +583,21 @@ void Simulation::wall_forces() {
   // The law of the contacts in wc onto their particles.
   auto law = [&](BoundarySlot& b, WallContacts& wc) {
     wc.force.resize(wc.size());
+    // Particles at a wall are far apart in memory: their per-particle data and
+    // wall history are fetched a few contacts ahead.
+    constexpr std::size_t kAhead = 8;
     for (std::size_t k = 0; k < wc.size(); ++k) {
+      if (k + kAhead < wc.size()) {
+        const Index a = wc.particle[k + kAhead];
+        __builtin_prefetch(&b.shear[a], 1, 3);
+        __builtin_prefetch(&b.stamp[a], 1, 3);
+        __builtin_prefetch(&b.facet[a], 1, 3);
+        __builtin_prefetch(&particles.pos[a], 0, 3);
+        __builtin_prefetch(&particles.vel[a], 0, 3);
+        __builtin_prefetch(&particles.omega[a], 0, 3);
+        __builtin_prefetch(&f[a], 1, 3);
+        __builtin_prefetch(&t[a], 1, 3);
+      }
       const Index i = wc.particle[k];
       if (im[i] == 0) { wc.force[k].setZero(); continue; }
       const ContactResult res = wall_contact(b, wc, k, rolling);
@@ -635,6 +658,12 @@ void Simulation::local_damping() {
   }
 }
 
+const std::vector<double>& Simulation::magnitudes_or_throw(const std::vector<double>& v) const {
+  if (!pair_magnitudes_valid_)
+    throw std::logic_error("pair force magnitudes were not kept: call record_pair_magnitudes(true) before the step");
+  return v;
+}
+
 double Simulation::kinetic_energy() const {
   double e = 0;
   for (std::size_t i = 0; i < particles.size(); ++i) {
@@ -689,9 +718,11 @@ double Simulation::unbalanced_force_ratio() const {
     fsum += particles.force[i].norm();
     ++nfree;
   }
-  for (std::size_t k = 0; k < pair_fn_.size(); ++k) {
+  const std::vector<double>& fn = pair_fn();
+  const std::vector<double>& ft = pair_ft();
+  for (std::size_t k = 0; k < fn.size(); ++k) {
     if (!neighbors.touching[k]) continue;
-    csum += std::hypot(pair_fn_[k], pair_ft_[k]);
+    csum += std::hypot(fn[k], ft[k]);
     ++ncont;
   }
   for (const auto& b : boundaries_)

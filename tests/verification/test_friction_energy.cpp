@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <stdexcept>
 
 using namespace frmdem;
 
@@ -121,10 +122,15 @@ TEST(EnergyConservation, UndampedElasticSpheresInABoxDriftBelow1e4Over1e5Steps) 
 namespace {
 
 // A frictional, damped, gravity-driven scene that exercises every force path.
-std::vector<Vec3> settle(int threads, int steps) {
+std::vector<Vec3> settle(int threads, int steps, bool magnitudes = true) {
   auto sim = box_of_spheres(300, 0.5, 0.5, 11, threads);
   sim->set_gravity(Vec3(0, 0, -100));
+  sim->record_pair_magnitudes(magnitudes);
   for (int s = 0; s < steps; ++s) sim->step();
+  if (!magnitudes && threads == 1) {
+    EXPECT_THROW(sim->pair_fn(), std::logic_error);
+    EXPECT_THROW(sim->unbalanced_force_ratio(), std::logic_error);
+  }
   std::vector<Vec3> out(sim->particles.size());
   for (std::size_t i = 0; i < out.size(); ++i) out[sim->particles.id[i]] = sim->particles.pos[i];
   return out;
@@ -133,7 +139,8 @@ std::vector<Vec3> settle(int threads, int steps) {
 }  // namespace
 
 TEST(Determinism, SameRunTwiceIsBitIdenticalAndTwoThreadsEqualOne) {
-  const auto a = settle(1, 3000), b = settle(1, 3000), c = settle(2, 3000);
+  // b without the pairs' force magnitudes (frmdem bench's setting): the same motion.
+  const auto a = settle(1, 3000), b = settle(1, 3000, false), c = settle(2, 3000);
   ASSERT_EQ(a.size(), 300u);
   std::size_t differ_ab = 0, differ_ac = 0;
   double moved = 0;
@@ -144,6 +151,6 @@ TEST(Determinism, SameRunTwiceIsBitIdenticalAndTwoThreadsEqualOne) {
   auto fresh = box_of_spheres(300, 0.5, 0.5, 11, 1);
   for (std::size_t i = 0; i < a.size(); ++i) moved = std::max(moved, (a[i] - fresh->particles.pos[i]).norm());
   EXPECT_GT(moved, 1e-4) << "nothing moved: the comparison would be empty";
-  EXPECT_EQ(differ_ab, 0u) << "two identical runs differ";
+  EXPECT_EQ(differ_ab, 0u) << "two runs differ (the second without pair magnitudes)";
   EXPECT_EQ(differ_ac, 0u) << "2 threads differ from 1 thread";
 }

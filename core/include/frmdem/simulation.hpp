@@ -182,9 +182,12 @@ class Simulation {
   // Checks for NaN, particles outside the domain and absurd overlaps.
   std::optional<Blowup> check_health() const;
 
-  // Per-pair force magnitudes of the last force pass (0 if not touching).
-  const std::vector<double>& pair_fn() const { return pair_fn_; }
-  const std::vector<double>& pair_ft() const { return pair_ft_; }
+  // Per-pair force magnitudes of the last force pass (0 if not touching). Kept
+  // unless record_pair_magnitudes(false) (a bare scene with no output, breakage
+  // or unbalanced-force check: two stores a pair a step less); then these throw.
+  const std::vector<double>& pair_fn() const { return magnitudes_or_throw(pair_fn_); }
+  const std::vector<double>& pair_ft() const { return magnitudes_or_throw(pair_ft_); }
+  void record_pair_magnitudes(bool on) { record_pair_magnitudes_ = on; }
   // Force vectors on pi of each touching pair (stale for pairs not touching).
   // Kept only when asked for (fabric measurements), so the single-thread path
   // does not write them every step.
@@ -292,6 +295,8 @@ class Simulation {
   bool dirty_ = true;         // particles added/removed since the last build
   bool initialised_ = false;
   bool record_pair_forces_ = false, pair_forces_valid_ = false;
+  bool record_pair_magnitudes_ = true, pair_magnitudes_valid_ = true;
+  const std::vector<double>& magnitudes_or_throw(const std::vector<double>& v) const;
   bool max_fn_in_pairs_ = false;  // this force pass's pair loop filled max_fn_
   // Touching pairs of this force pass with a centre inside the other grain, and
   // whether parents broke since (their daughters' pairs were not counted).
