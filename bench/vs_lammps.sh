@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # Side-by-side speed of frmdem and LAMMPS gran/hertz/history on one scene,
 # single thread, alternating runs so machine drift hits both alike.
-# Usage: bench/vs_lammps.sh SCENE.xyzr DT STEPS [REPEATS=3] [NEIGH=bin]
+# Usage: bench/vs_lammps.sh SCENE.xyzr DT STEPS [REPEATS=3] [NEIGH=bin] [SKIN=0.0001]
+# (SKIN in metres, the same for both codes)
 # Needs ../shared/bench (the scenes and LAMMPS inputs) and `apt-get install lammps`.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
-scene=$1 dt=$2 steps=$3 repeats=${4:-3} neigh=${5:-bin}
+scene=$1 dt=$2 steps=$3 repeats=${4:-3} neigh=${5:-bin} skin=${6:-0.0001}
 shared=${FRMDEM_SHARED:-$here/../shared}
 frm=() lmp=()
 for ((k = 0; k < repeats; k++)); do
-  f=$("$here/build/bin/frmdem" bench "$scene" --steps "$steps" --dt "$dt" --threads 1 --skin 0.0001 | tail -1)
-  l=$(bash "$shared/bench/lammps/run.sh" "$scene" "$dt" "$steps" 0.0001 "$neigh" | tail -1)
+  f=$("$here/build/bin/frmdem" bench "$scene" --steps "$steps" --dt "$dt" --threads 1 --skin "$skin" | tail -1)
+  l=$(bash "$shared/bench/lammps/run.sh" "$scene" "$dt" "$steps" "$skin" "$neigh" | tail -1)
   echo "  $f"
   echo "  $l"
   frm+=("$(grep -oE '[0-9.e+]+ particle-steps/s' <<<"$f" | cut -d' ' -f1)")
