@@ -6,6 +6,7 @@
 // multiply-add that the scalar law does not; the clones differ only in width.
 #include "pair_eval.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -25,8 +26,8 @@ namespace {
 FRMDEM_PAIR_CLONES
 void kernel(const ContactConstants& c, const double* __restrict x, const double* __restrict v,
             const double* __restrict w, const double* __restrict r, const double* __restrict im,
-            const Index* __restrict pi, const Index* __restrict pj, double* __restrict sh, std::size_t n, double dt,
-            PairBlock* __restrict outp) {
+            const Index* __restrict pi, const Index* __restrict pj, double* __restrict sh, std::size_t n,
+            std::size_t valid, double dt, PairBlock* __restrict outp) {
   PairBlock& out = *outp;
   const double e_star = c.e_star, g_star = c.g_star, eta = c.eta, mu = c.friction, ton = c.t_over_n;
   // Pass 1 (scalar): which pairs touch; the histories of the others are
@@ -34,6 +35,16 @@ void kernel(const ContactConstants& c, const double* __restrict x, const double*
   // (AVX-512 gathers and compress here made the whole step 6 % slower.)
   std::size_t m = 0;
   for (std::size_t k = 0; k < n; ++k) {
+    // j is the particle far away in memory: its position, radius and mass are
+    // fetched some pairs ahead (the loop otherwise waits on them pair by pair).
+    if (k + 16 < valid) {
+      const std::size_t a = pj[k + 16];
+      __builtin_prefetch(x + 3 * a);
+      __builtin_prefetch(r + a);
+      __builtin_prefetch(im + a);
+      __builtin_prefetch(v + 3 * a);
+      __builtin_prefetch(w + 3 * a);
+    }
     const std::size_t i = 3 * std::size_t(pi[k]), j = 3 * std::size_t(pj[k]);
     const double dx = x[j] - x[i], dy = x[j + 1] - x[i + 1], dz = x[j + 2] - x[i + 2];
     const double rs = r[pi[k]] + r[pj[k]];
@@ -155,8 +166,8 @@ void kernel(const ContactConstants& c, const double* __restrict x, const double*
 }  // namespace
 
 void pair_block(const ContactConstants& c, const PairState& s, const Index* pi, const Index* pj, Vec3* shear,
-                std::size_t n, double dt, PairBlock& out) {
-  kernel(c, s.x->data(), s.v->data(), s.w->data(), s.r, s.im, pi, pj, shear->data(), n, dt, &out);
+                std::size_t n, double dt, PairBlock& out, std::size_t valid) {
+  kernel(c, s.x->data(), s.v->data(), s.w->data(), s.r, s.im, pi, pj, shear->data(), n, std::max(n, valid), dt, &out);
 }
 
 bool pair_block_vectorized() {

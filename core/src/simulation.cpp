@@ -326,8 +326,9 @@ void Simulation::pair_forces() {
   }
   pair_forces_valid_ = store;
   pair_torques_valid_ = torques;
-  // The threaded gather reads the magnitudes; breakage keeps them for its local passes.
-  const bool mags = kParallel || record_pair_magnitudes_ || breakage_active_ || store;
+  // Breakage keeps them for its local passes (and the threaded gather reads
+  // them for the criterion's largest force, which needs breakage on).
+  const bool mags = record_pair_magnitudes_ || breakage_active_ || store;
   pair_magnitudes_valid_ = mags;
   const Index* pi = neighbors.pi.data();
   const Index* pj = neighbors.pj.data();
@@ -357,7 +358,7 @@ void Simulation::pair_forces() {
       detail::PairBlock blk;
       for (std::size_t b0 = k0; b0 < k1; b0 += kB) {
         const std::size_t m = std::min(kB, k1 - b0);
-        detail::pair_block(c, st, pi + b0, pj + b0, shear + b0, m, dt, blk);
+        detail::pair_block(c, st, pi + b0, pj + b0, shear + b0, m, dt, blk, k1 - b0);
         // All marked apart first, then the touching ones taken in order: no
         // branch on which pairs touch (a third of them do not, at random).
         std::fill_n(touching + b0, m, std::uint8_t(0));
@@ -400,7 +401,9 @@ void Simulation::pair_forces() {
   if constexpr (!kParallel) {
     std::size_t deep = 0;
     double fn_max = 0;
-    law(0, np, [&](std::size_t k, Index i, Index j, const ContactResult& res, double dist, double ft) {
+    // Pointers and flags by value: by reference, each store through f or t made
+    // the compiler load them again from the closure.
+    law(0, np, [=, &deep, &fn_max](std::size_t k, Index i, Index j, const ContactResult& res, double dist, double ft) {
       touching[k] = 1;
       if constexpr (kBook == PairBook::kFull)
         if (count_deep) deep += dist < std::max(st.r[i], st.r[j]);
@@ -446,8 +449,10 @@ void Simulation::pair_forces() {
           touching[k] = 1;
           if (count_deep) dr += dist < std::max(st.r[i], st.r[j]);
           fr = std::max(fr, res.fn);
-          fnv[k] = res.fn;
-          ftv[k] = ft;
+          if (mags) {
+            fnv[k] = res.fn;
+            ftv[k] = ft;
+          }
           const bool gi = gathered[i], gj = gathered[j];
           if (store || gi || gj) pf[k] = res.force;
           if (torques || gi || gj) {
@@ -476,8 +481,10 @@ void Simulation::pair_forces() {
       touching[k] = 1;
       if (count_deep) deep[nr] += dist < std::max(st.r[i], st.r[j]);
       fn_max[nr] = std::max(fn_max[nr], res.fn);
-      fnv[k] = res.fn;
-      ftv[k] = ft;
+      if (mags) {
+        fnv[k] = res.fn;
+        ftv[k] = ft;
+      }
       pf[k] = res.force;
       pti[k] = res.torque_i;
       ptj[k] = res.torque_j;

@@ -127,7 +127,7 @@ std::vector<Vec3> settle(int threads, int steps, bool magnitudes = true) {
   sim->set_gravity(Vec3(0, 0, -100));
   sim->record_pair_magnitudes(magnitudes);
   for (int s = 0; s < steps; ++s) sim->step();
-  if (!magnitudes && threads == 1) {
+  if (!magnitudes) {
     EXPECT_THROW(sim->pair_fn(), std::logic_error);
     EXPECT_THROW(sim->unbalanced_force_ratio(), std::logic_error);
   }
@@ -139,8 +139,8 @@ std::vector<Vec3> settle(int threads, int steps, bool magnitudes = true) {
 }  // namespace
 
 TEST(Determinism, SameRunTwiceIsBitIdenticalAndTwoThreadsEqualOne) {
-  // b without the pairs' force magnitudes (frmdem bench's setting): the same motion.
-  const auto a = settle(1, 3000), b = settle(1, 3000, false), c = settle(2, 3000);
+  // b and c without the pairs' force magnitudes (frmdem bench's setting): the same motion.
+  const auto a = settle(1, 3000), b = settle(1, 3000, false), c = settle(2, 3000, false);
   ASSERT_EQ(a.size(), 300u);
   std::size_t differ_ab = 0, differ_ac = 0;
   double moved = 0;
