@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -251,6 +253,35 @@ TEST(NeighborRebuild, TriggersWhenAParticleMovesPastHalfTheSkinAndNotBefore) {
   EXPECT_TRUE(nl.needs_rebuild(p));
   p.radius[40] = 0.5 * r0;  // shrinking gives nothing back, only displacement counts
   EXPECT_FALSE(nl.needs_rebuild(p));
+}
+
+// Above 20 000 particles the test runs on the list's threads (each on the
+// integrator's half): the same answers, wherever the particle that moved is.
+TEST(NeighborRebuild, TwoThreadsOnALargeSetSeeEveryMoveAndNaN) {
+  std::mt19937_64 rng(8);
+  Particles p;
+  add_random_particles(p, 24000, 40.0, 0.5, rng);
+  const double skin = 0.4 * kR0;
+  NeighborList nl(skin);
+  nl.set_threads(2);
+  nl.build(p);
+  ASSERT_FALSE(nl.needs_rebuild(p));
+  for (const Index i : {Index(0), Index(11999), Index(12000), Index(23999)}) {
+    const Vec3 start = p.pos[i];
+    p.pos[i] = start + 0.49 * skin * Vec3::UnitY();
+    EXPECT_FALSE(nl.needs_rebuild(p)) << "particle " << i;
+    p.pos[i] = start + 0.51 * skin * Vec3::UnitY();
+    EXPECT_TRUE(nl.needs_rebuild(p)) << "particle " << i;
+    p.pos[i] = start;
+  }
+  const double r0 = p.radius[20000];
+  p.radius[20000] = r0 + 0.3 * skin;
+  p.pos[20000] += 0.25 * skin * Vec3::UnitZ();
+  EXPECT_TRUE(nl.needs_rebuild(p)) << "growth and displacement together";
+  p.radius[20000] = r0;
+  EXPECT_FALSE(nl.needs_rebuild(p));
+  p.pos[17000].x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(nl.needs_rebuild(p)) << "a NaN position";
 }
 
 TEST(NeighborRebuild, TriggersOnCountOrIdChangesAndAlwaysWithZeroSkin) {
