@@ -35,8 +35,9 @@ void kernel(const ContactConstants& c, const double* __restrict x, const double*
   // (AVX-512 gathers and compress here made the whole step 6 % slower.)
   std::size_t m = 0;
   for (std::size_t k = 0; k < n; ++k) {
-    // j is the particle far away in memory: its position, radius and mass are
-    // fetched some pairs ahead (the loop otherwise waits on them pair by pair).
+    // j is the particle far away in memory: its position, radius, mass (and, for
+    // the law, velocity and spin) are fetched 16 pairs ahead; the loop otherwise
+    // waits on them pair by pair.
     if (k + 16 < valid) {
       const std::size_t a = pj[k + 16];
       __builtin_prefetch(x + 3 * a);

@@ -360,7 +360,7 @@ void Simulation::pair_forces() {
         const std::size_t m = std::min(kB, k1 - b0);
         detail::pair_block(c, st, pi + b0, pj + b0, shear + b0, m, dt, blk, k1 - b0);
         // All marked apart first, then the touching ones taken in order: no
-        // branch on which pairs touch (a third of them do not, at random).
+        // branch on which pairs touch (a fifth of them do not, at random).
         std::fill_n(touching + b0, m, std::uint8_t(0));
         if (mags) {
           std::fill_n(fnv + b0, m, 0.0);
