@@ -60,8 +60,8 @@ struct PairBlock {
 // eval_pair<false> of pairs (pi[k], pj[k]), k < n <= PairBlock::kSize, with
 // histories shear[k] (cleared for pairs apart), bit-identical to it: the
 // touching ones, compacted, in out (lane q is pair idx[q] of the block).
-// pi[k], pj[k] are readable for k < valid (>= n): the pairs after the block,
-// whose particles it fetches ahead.
+// pi[k], pj[k] are readable for k < valid: the pairs after the block, whose
+// particles it fetches ahead (valid <= n: the block alone).
 void pair_block(const ContactConstants& c, const PairState& s, const Index* pi, const Index* pj, Vec3* shear,
                 std::size_t n, double dt, PairBlock& out, std::size_t valid = 0);
 // True where pair_block runs vectorized (AVX2 or better); elsewhere eval_pair, which skips pairs apart, is faster.

@@ -139,18 +139,23 @@ std::vector<Vec3> settle(int threads, int steps, bool magnitudes = true) {
 }  // namespace
 
 TEST(Determinism, SameRunTwiceIsBitIdenticalAndTwoThreadsEqualOne) {
-  // b and c without the pairs' force magnitudes (frmdem bench's setting): the same motion.
-  const auto a = settle(1, 3000), b = settle(1, 3000, false), c = settle(2, 3000, false);
+  const auto a = settle(1, 3000), b = settle(1, 3000), c = settle(2, 3000);
+  // Without the pairs' force magnitudes (frmdem bench's setting), 1 and 2 threads: the same motion.
+  const auto d = settle(1, 3000, false), e = settle(2, 3000, false);
   ASSERT_EQ(a.size(), 300u);
-  std::size_t differ_ab = 0, differ_ac = 0;
+  std::size_t differ_ab = 0, differ_ac = 0, differ_ad = 0, differ_ae = 0;
   double moved = 0;
   for (std::size_t i = 0; i < a.size(); ++i) {
     differ_ab += a[i] != b[i];
     differ_ac += a[i] != c[i];
+    differ_ad += a[i] != d[i];
+    differ_ae += a[i] != e[i];
   }
   auto fresh = box_of_spheres(300, 0.5, 0.5, 11, 1);
   for (std::size_t i = 0; i < a.size(); ++i) moved = std::max(moved, (a[i] - fresh->particles.pos[i]).norm());
   EXPECT_GT(moved, 1e-4) << "nothing moved: the comparison would be empty";
-  EXPECT_EQ(differ_ab, 0u) << "two runs differ (the second without pair magnitudes)";
+  EXPECT_EQ(differ_ab, 0u) << "two identical runs differ";
   EXPECT_EQ(differ_ac, 0u) << "2 threads differ from 1 thread";
+  EXPECT_EQ(differ_ad, 0u) << "1 thread without pair magnitudes differs";
+  EXPECT_EQ(differ_ae, 0u) << "2 threads without pair magnitudes differ";
 }
