@@ -53,6 +53,8 @@ def read_vtk_xml(path):
     hdr = "<Q" if root.get("header_type", "UInt32") == "UInt64" else "<I"
     hs = struct.calcsize(hdr)
     arrays = {}
+    # Each array also under "Parent/Name" (Lines/connectivity, Verts/connectivity).
+    parent_of = {c: par for par in root.iter() for c in par}
     for da in root.iter("DataArray"):
         if da.get("format") != "appended":
             continue
@@ -77,6 +79,7 @@ def read_vtk_xml(path):
         name = da.get("Name")
         # Points and the cell arrays share names across sections: keep the first (Points, point data).
         arrays.setdefault(name, a)
+        arrays[f"{parent_of[da].tag}/{name}"] = a
     return arrays, root
 
 

@@ -481,19 +481,36 @@ TEST(VtkRun, TinyRunWritesForceChainsAndSectionSeriesThatLoad) {
 // tools/section_plot.py draws the section from particle frames alone (runs
 // that did not ask for output.section); its coarse-graining must be frmdem's.
 // Its --check recomputes every written .vti from the frame's particles.
+// `tools/TOOL --check RUN` on dir/out: exit code and what it printed.
+static std::pair<int, std::string> check_with_tool(const fs::path& dir, const char* tool) {
+  const fs::path path = fs::path(FRMDEM_SOURCE_DIR) / "tools" / tool;
+  const fs::path log = dir / "check.log";
+  const std::string cmd =
+      fmt::format("/usr/bin/python3 '{}' --check '{}' > '{}' 2>&1", path.string(), (dir / "out").string(), log.string());
+  const int rc = std::system(cmd.c_str());
+  std::ifstream in(log);
+  return {rc, std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>())};
+}
+
 TEST(VtkRun, SectionPlotToolRecomputesTheSectionFromTheParticles) {
   const fs::path dir = scratch("section_tool");
   ASSERT_EQ(run_file(dir, tiny_with_output("output: {section: {spacing: 0.7 mm, width: 1.9 mm}}\n")), 0);
-  const fs::path tool = fs::path(FRMDEM_SOURCE_DIR) / "tools" / "section_plot.py";
-  const fs::path log = dir / "check.log";
-  const std::string cmd =
-      fmt::format("/usr/bin/python3 '{}' --check '{}' > '{}' 2>&1", tool.string(), (dir / "out").string(), log.string());
-  const int rc = std::system(cmd.c_str());
-  std::ifstream in(log);
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto [rc, text] = check_with_tool(dir, "section_plot.py");
   EXPECT_EQ(rc, 0) << text;
   EXPECT_NE(text.find("checked 5 frames"), std::string::npos) << text;
   std::printf("[ measured ] section_plot.py --check: %s", text.substr(text.rfind("checked")).c_str());
+  fs::remove_all(dir);
+}
+
+// tools/force_chain_plot.py (Fig. 17) counts contacts from the line cells;
+// its --check holds them against the C++ counts in timeseries.csv and the
+// strong flags against the frame's own mean.
+TEST(VtkRun, ForceChainPlotToolAgreesWithTheTimeseries) {
+  const fs::path dir = scratch("chain_tool");
+  ASSERT_EQ(run_file(dir, tiny_with_output("output: {force_chains: true}\n")), 0);
+  const auto [rc, text] = check_with_tool(dir, "force_chain_plot.py");
+  EXPECT_EQ(rc, 0) << text;
+  EXPECT_NE(text.find("checked 5 frames: 5 agree"), std::string::npos) << text;
   fs::remove_all(dir);
 }
 
