@@ -1,50 +1,49 @@
 #!/usr/bin/python3
 """Which originals broke, by size class, and how fine each generation got,
-from a breakage run's events.csv and its first shear frame.
+from a breakage run's events.csv and packing.csv.
 
 Usage:
   tools/broken_by_size.py RUN [RUN ...] [--edges 1,1.5,2,2.5] (mm)
 
-For each run: the originals (generation-0 particles of the first particle
-frame of the shear stage) per diameter class, how many of them broke in the
-shear (generation-0 events of events.csv; removals as engulfed are not
-breakage), the broken originals' share of the originals' solid volume, and
-per generation the parents' and smallest daughters' median diameters. Exits
-1 if the originals left (originals - broken) differ from the last
-`unbroken_originals` of timeseries.csv, i.e. if this reading of the files is
-not the run's own count. Needs `vtk: true` (the particle frames).
+For each run: the originals at the start of the shear (those left at the end,
+generation 0 in packing.csv, and the parents of the shear's generation-0
+breakage events; radii do not change in the shear) per diameter class, how
+many of them broke in the shear (removals as engulfed are not breakage),
+the broken originals' share of those originals' solid volume, and per
+generation the parents' and smallest daughters' median diameters. Exits 1 if
+the originals left in packing.csv are not the last `unbroken_originals` of
+timeseries.csv (counted by the C++ code as the run went).
 """
 import argparse
 import csv
+import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from section_plot import frames, read_vtk_xml, strain_at  # noqa: E402
 
 
 def report(run, edges):
-    _, t_shear = strain_at(run)
-    first = [f for t, f in frames(run) if t >= t_shear]
-    if not first:
-        raise SystemExit(f"{run}: no particle frame in the shear stage")
-    a, _ = read_vtk_xml(first[0])
-    d0 = 2e3 * a["radius"][a["generation"] == 0] if "generation" in a else 2e3 * a["radius"]
+    rows = [r for r in csv.reader(line for line in open(run / "packing.csv") if not line.startswith("#"))]
+    head, rows = rows[0], rows[1:]
+    ir, ig = head.index("radius"), head.index("generation")
+    left_d = np.array([2e3 * float(r[ir]) for r in rows if int(r[ig]) == 0])
+    summary = json.loads((run / "summary.json").read_text()) if (run / "summary.json").exists() else {}
+    stage = summary.get("specimen", {}).get("shear_stage", "shear")
     events = [e for e in csv.DictReader(open(run / "events.csv"))
-              if e["criterion"] != "engulfed" and int(e["daughters"]) > 0 and e["stage"] == "shear"]
-    gen = np.array([int(e["generation"]) for e in events])
+              if e["criterion"] != "engulfed" and int(e["daughters"]) > 0 and e["stage"] == stage]
+    gen = np.array([int(e["generation"]) for e in events], dtype=int)
     parent = np.array([2e3 * float(e["parent_radius"]) for e in events])
     smallest = np.array([2e3 * float(e["min_daughter_radius"]) for e in events])
     broken = parent[gen == 0]
+    d0 = np.concatenate([left_d, broken])
     last = None
     for r in csv.DictReader(open(run / "timeseries.csv")):
         last = r
-    left = len(d0) - len(broken)
-    print(f"{run}: {len(d0)} originals, {len(broken)} broke in the shear, {left} left "
-          f"(timeseries: {last['unbroken_originals']}); broken share of the originals' volume "
-          f"{100 * (broken ** 3).sum() / (d0 ** 3).sum():.1f} %")
+    print(f"{run}: {len(d0)} originals at the start of the shear, {len(broken)} broke in the shear, "
+          f"{len(left_d)} left (timeseries: {last['unbroken_originals']}); broken share of their volume "
+          f"{100 * (broken ** 3).sum() / max((d0 ** 3).sum(), 1e-300):.1f} %")
     bounds = [0.0] + edges + [np.inf]
     for lo, hi in zip(bounds[:-1], bounds[1:]):
         n = int(((d0 >= lo) & (d0 < hi)).sum())
@@ -56,7 +55,7 @@ def report(run, edges):
         s = gen == g
         print(f"  generation {g}: {int(s.sum())} events, parent d median {np.median(parent[s]):.3f} mm, "
               f"smallest daughter d median {np.median(smallest[s]):.3f} mm")
-    return left == int(last["unbroken_originals"])
+    return len(left_d) == int(last["unbroken_originals"])
 
 
 def main():

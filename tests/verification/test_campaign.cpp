@@ -128,6 +128,16 @@ TEST(Campaign, RunsTheMatrixComparesAndResumes) {
   for (const char* png : {"shear_none.png", "shear_dfm.png", "shear_100kPa.png", "gsd.png", "breakage.png", "csl.png"})
     EXPECT_GT(fs::exists(dir / "comparison" / png) ? fs::file_size(dir / "comparison" / png) : 0u, 10000u)
         << png << ": " << slurp(dir / "comparison" / "plots.log");
+  // tools/broken_by_size.py: its originals left (packing.csv) must be the
+  // run's own count (timeseries.csv's unbroken_originals), else it exits 1.
+  for (const std::string p : {"100kPa", "200kPa"}) {
+    const fs::path log = dir.string() + "_sizes.log";
+    const std::string cmd = "/usr/bin/python3 '" FRMDEM_SOURCE_DIR "/tools/broken_by_size.py' '" +
+                            (dir / "runs" / ("dfm_" + p)).string() + "' > '" + log.string() + "' 2>&1";
+    EXPECT_EQ(std::system(cmd.c_str()), 0) << slurp(log);
+    const std::string left = std::to_string(int(sum["dfm_" + p]["breakage"]["unbroken_originals"]));
+    EXPECT_NE(slurp(log).find(left + " left (timeseries: " + left + ")"), std::string::npos) << slurp(log);
+  }
 
   // Again: every run completed with the same file, so nothing runs.
   const auto stamp = fs::last_write_time(dir / "runs" / "dfm_200kPa" / "summary.json");
