@@ -3,7 +3,7 @@
 from a breakage run's events.csv and packing.csv.
 
 Usage:
-  tools/broken_by_size.py RUN [RUN ...] [--edges 1,1.5,2,2.5] (mm)
+  tools/broken_by_size.py RUN [RUN ...] [--edges 1,1.5,2,2.5] (mm) [--loads]
 
 For each run: the originals at the start of the shear (those left at the end,
 generation 0 in packing.csv, and the parents of the shear's generation-0
@@ -13,6 +13,17 @@ the broken originals' share of those originals' solid volume, and per
 generation the parents' and smallest daughters' median diameters. Exits 1 if
 the originals left in packing.csv are not the last `unbroken_originals` of
 timeseries.csv (counted by the C++ code as the run went).
+
+--loads (runs with `output.force_chains: true`, criterion max_contact_force):
+for every force-chain frame after the strengths were drawn, each original's
+largest normal contact force F (pair and wall lines) against its limit
+F' = strength pi R^2 sin^2(theta_0) (Eqs. 4, 7; strength from the particle
+frame, theta_0 from config.resolved.yaml): the exponent a of a least-squares
+F ~ d^a over the originals, and per class the median F and the 90th
+percentile and largest F/F'. Exits 1 if a breakable original (d >= d_lim)
+is at or above its F' in a frame: the criterion should have broken it (a
+check deferred one step, when the forces first reach the criterion's floor
+from far below, could in principle leave one there for that step).
 """
 import argparse
 import csv
@@ -58,13 +69,66 @@ def report(run, edges):
     return len(left_d) == int(last["unbroken_originals"])
 
 
+def loads(run, edges):
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from force_chain_plot import chain_frames, particles_file
+    from section_plot import read_vtk_xml
+    crit = {}
+    block = False
+    for line in open(run / "config.resolved.yaml"):  # the criterion's block: scalars only
+        if line.startswith("  criterion:"):
+            block = True
+        elif block and line.startswith("    ") and ":" in line:
+            k, v = line.strip().split(":", 1)
+            crit[k] = v.strip()
+        elif block:
+            break
+    if crit.get("type") != "max_contact_force":
+        raise SystemExit(f"{run}: --loads needs the max_contact_force criterion, not {crit.get('type')}")
+    s2 = np.sin(float(crit["theta_0"])) ** 2
+    d_lim = 1e3 * float(crit["d_lim"])  # 0: a fraction of the smallest original, so every original
+    over = 0
+    bounds = [0.0] + edges + [np.inf]
+    print(f"{run}: largest contact force F of the originals against F' (theta_0 "
+          f"{np.degrees(float(crit['theta_0'])):.2f} deg)")
+    for t, frame in chain_frames(run):
+        a, _ = read_vtk_xml(frame)
+        p, _ = read_vtk_xml(particles_file(frame))
+        o = p["generation"] == 0
+        if not (p["strength"][o] > 0).all():
+            continue  # strengths not drawn yet
+        ends = a["Lines/connectivity"].astype(np.int64).reshape(-1, 2)
+        fn, pair = a["normal_force"].astype(float), a["kind"] == 0
+        f = np.zeros(len(p["radius"]))
+        np.maximum.at(f, ends[:, 0], fn)  # a wall line starts at its particle
+        np.maximum.at(f, ends[pair, 1], fn[pair])
+        r = p["radius"][o]
+        d, f, ratio = 2e3 * r, f[o], f[o] / (p["strength"][o] * np.pi * r ** 2 * s2)
+        touch = f > 0
+        a_fit = np.polyfit(np.log(d[touch]), np.log(f[touch]), 1)[0] if touch.sum() > 1 else np.nan
+        bad = int(((ratio >= 1) & (d >= d_lim)).sum())
+        over += bad
+        cells = []
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            m = (d >= lo) & (d < hi)
+            if m.any():
+                cells.append(f"[{lo:g}, {hi:g}) {int(m.sum())}: {np.median(f[m]):.3g} N, "
+                             f"{np.percentile(ratio[m], 90):.3f} / {ratio[m].max():.3f}")
+        print(f"  t {t:.6g} s: {int(o.sum())} originals, F ~ d^{a_fit:.2f}, {bad} breakable at or above F'; "
+              f"per class (mm) n: median F, F/F' 90 % / max: " + "; ".join(cells))
+    return over == 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("runs", nargs="+", type=Path)
     ap.add_argument("--edges", default="1,1.5,2,2.5", help="class edges in mm, comma-separated")
+    ap.add_argument("--loads", action="store_true", help="the originals' largest contact force against F' per frame")
     a = ap.parse_args()
     edges = [float(x) for x in a.edges.split(",")]
     ok = all([report(r, edges) for r in a.runs])
+    if a.loads:
+        ok = all([loads(r, edges) for r in a.runs]) and ok
     sys.exit(0 if ok else 1)
 
 

@@ -36,6 +36,7 @@
 #include <numbers>
 #include <random>
 #include <string>
+#include <tuple>
 #include <vector>
 
 using namespace frmdem;
@@ -481,12 +482,13 @@ TEST(VtkRun, TinyRunWritesForceChainsAndSectionSeriesThatLoad) {
 // tools/section_plot.py draws the section from particle frames alone (runs
 // that did not ask for output.section); its coarse-graining must be frmdem's.
 // Its --check recomputes every written .vti from the frame's particles.
-// `tools/TOOL --check RUN` on dir/out: exit code and what it printed.
-static std::pair<int, std::string> check_with_tool(const fs::path& dir, const char* tool) {
+// `tools/TOOL OPTION RUN` on dir/out: exit code and what it printed.
+static std::pair<int, std::string> check_with_tool(const fs::path& dir, const char* tool,
+                                                   const char* option = "--check") {
   const fs::path path = fs::path(FRMDEM_SOURCE_DIR) / "tools" / tool;
   const fs::path log = dir / "check.log";
-  const std::string cmd =
-      fmt::format("/usr/bin/python3 '{}' --check '{}' > '{}' 2>&1", path.string(), (dir / "out").string(), log.string());
+  const std::string cmd = fmt::format("/usr/bin/python3 '{}' {} '{}' > '{}' 2>&1", path.string(), option,
+                                      (dir / "out").string(), log.string());
   const int rc = std::system(cmd.c_str());
   std::ifstream in(log);
   return {rc, std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>())};
@@ -511,6 +513,49 @@ TEST(VtkRun, ForceChainPlotToolAgreesWithTheTimeseries) {
   const auto [rc, text] = check_with_tool(dir, "force_chain_plot.py");
   EXPECT_EQ(rc, 0) << text;
   EXPECT_NE(text.find("checked 5 frames: 5 agree"), std::string::npos) << text;
+  fs::remove_all(dir);
+}
+
+// tools/broken_by_size.py --loads reads each original's largest contact force
+// from the force-chain frames and its F' = strength pi R^2 sin^2(theta_0); a
+// breakable original at or above F' in a frame is one the criterion should
+// have broken, and makes it exit 1. The campaign's tiny crushable run, with
+// force chains; then the same frames against a theta_0 14 % lower.
+TEST(VtkRun, BrokenBySizeLoadsStayUnderTheCriterionsLimit) {
+  const fs::path dir = scratch("loads");
+  std::ifstream in(fs::path(FRMDEM_SOURCE_DIR) / "tests/data/campaign/tiny_run.yaml");
+  std::string yaml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string off = "output: {vtk: false,", on = "output: {force_chains: true,";
+  ASSERT_NE(yaml.find(off), std::string::npos);
+  yaml.replace(yaml.find(off), off.size(), on);
+  ASSERT_EQ(run_file(dir, yaml), 0);
+  auto [rc, text] = check_with_tool(dir, "broken_by_size.py", "--loads");
+  EXPECT_EQ(rc, 0) << text;
+  const auto count = [](const std::string& t, const std::string& what) {
+    int n = 0;
+    for (auto at = t.find(what); at != std::string::npos; at = t.find(what, at + 1)) ++n;
+    return n;
+  };
+  const int frames = count(text, "originals, F ~ d^");
+  EXPECT_GE(frames, 5) << text;
+  EXPECT_EQ(count(text, ", 0 breakable at or above F'"), frames) << text;
+  const auto summary = nlohmann::json::parse(std::ifstream(dir / "out" / "summary.json"));
+  EXPECT_GT(int(summary["breakage"]["events"]), 0) << "the run must break something for the check to mean much";
+
+  const fs::path resolved = dir / "out" / "config.resolved.yaml";
+  std::ifstream rin(resolved);
+  std::string cfg((std::istreambuf_iterator<char>(rin)), std::istreambuf_iterator<char>());
+  rin.close();
+  const auto at = cfg.find("theta_0: ");
+  ASSERT_NE(at, std::string::npos);
+  const auto end = cfg.find('\n', at);
+  const double theta = std::stod(cfg.substr(at + 9, end - at - 9));
+  cfg.replace(at, end - at, fmt::format("theta_0: {:.17g}", 0.86 * theta));
+  std::ofstream(resolved) << cfg;
+  std::tie(rc, text) = check_with_tool(dir, "broken_by_size.py", "--loads");
+  EXPECT_NE(rc, 0) << text;
+  EXPECT_EQ(count(text, "originals, F ~ d^"), frames) << text;
+  EXPECT_LT(count(text, ", 0 breakable at or above F'"), frames) << text;
   fs::remove_all(dir);
 }
 
