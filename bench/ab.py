@@ -14,12 +14,15 @@ import subprocess
 import sys
 
 
-def loop_seconds(cmd):
-    out = subprocess.run(cmd, shell=True, capture_output=True, text=True, check=True).stdout
+def seconds_in(out, cmd):
     m = re.search(r"steps, ([0-9.]+) s,", out)
     if not m:
         sys.exit(f"no 'N steps, S s,' line in the output of: {cmd}")
     return float(m.group(1))
+
+
+def loop_seconds(cmd):
+    return seconds_in(subprocess.run(cmd, shell=True, capture_output=True, text=True, check=True).stdout, cmd)
 
 
 def main():
