@@ -19,9 +19,11 @@ for every force-chain frame after the strengths were drawn, each original's
 largest normal contact force F (pair and wall lines) against its limit
 F' = strength pi R^2 sin^2(theta_0) (Eqs. 4, 7; strength from the particle
 frame, theta_0 from config.resolved.yaml): the exponent a of a least-squares
-F ~ d^a over the originals, and per class the median F and the 90th
-percentile and largest F/F'. Exits 1 if a breakable original (d >= d_lim)
-is at or above its F' in a frame: the criterion should have broken it (a
+fit of ln F on ln d over the touching originals, and per class the median F
+and the median, 90th percentile and largest F/F'. Exits 1 if a breakable
+original (d >= d_lim) is at or above its F' in a frame, the criterion should
+have broken it, or if no frame was checked (unbreakable or fixed flags are
+not in the frames: such originals count as breakable here) (a
 check deferred one step, when the forces first reach the criterion's floor
 from far below, could in principle leave one there for that step).
 """
@@ -86,37 +88,53 @@ def loads(run, edges):
     if crit.get("type") != "max_contact_force":
         raise SystemExit(f"{run}: --loads needs the max_contact_force criterion, not {crit.get('type')}")
     s2 = np.sin(float(crit["theta_0"])) ** 2
-    d_lim = 1e3 * float(crit["d_lim"])  # 0: a fraction of the smallest original, so every original
-    over = 0
+    d_lim = 1e3 * float(crit["d_lim"])  # 0: d_lim_fraction x the smallest original (the first draw's)
+    over, checked, largest = 0, 0, 0.0
     bounds = [0.0] + edges + [np.inf]
     print(f"{run}: largest contact force F of the originals against F' (theta_0 "
           f"{np.degrees(float(crit['theta_0'])):.2f} deg)")
     for t, frame in chain_frames(run):
-        a, _ = read_vtk_xml(frame)
+        a, root = read_vtk_xml(frame)
         p, _ = read_vtk_xml(particles_file(frame))
+        n = len(p["radius"])
         o = p["generation"] == 0
         if not (p["strength"][o] > 0).all():
             continue  # strengths not drawn yet
+        kind = a["kind"].astype(np.int64)
+        points = int(root.find("PolyData").find("Piece").get("NumberOfPoints"))
+        if points - int((kind == 1).sum()) != n:
+            raise SystemExit(f"{frame}: {points} points less {(kind == 1).sum()} wall lines is not the {n} "
+                             f"particles of {particles_file(frame).name}")
+        if d_lim == 0:
+            d_lim = float(crit["d_lim_fraction"]) * 2e3 * p["radius"][o].min()
         ends = a["Lines/connectivity"].astype(np.int64).reshape(-1, 2)
-        fn, pair = a["normal_force"].astype(float), a["kind"] == 0
-        f = np.zeros(len(p["radius"]))
+        fn, pair = a["normal_force"].astype(float), kind == 0
+        f = np.zeros(n)
         np.maximum.at(f, ends[:, 0], fn)  # a wall line starts at its particle
         np.maximum.at(f, ends[pair, 1], fn[pair])
         r = p["radius"][o]
         d, f, ratio = 2e3 * r, f[o], f[o] / (p["strength"][o] * np.pi * r ** 2 * s2)
         touch = f > 0
         a_fit = np.polyfit(np.log(d[touch]), np.log(f[touch]), 1)[0] if touch.sum() > 1 else np.nan
-        bad = int(((ratio >= 1) & (d >= d_lim)).sum())
+        breakable = d >= d_lim
+        bad = int(((ratio >= 1) & breakable).sum())
         over += bad
+        checked += 1
+        top = float(ratio[breakable].max()) if breakable.any() else 0.0
+        largest = max(largest, top)
         cells = []
         for lo, hi in zip(bounds[:-1], bounds[1:]):
             m = (d >= lo) & (d < hi)
             if m.any():
                 cells.append(f"[{lo:g}, {hi:g}) {int(m.sum())}: {np.median(f[m]):.3g} N, "
-                             f"{np.percentile(ratio[m], 90):.3f} / {ratio[m].max():.3f}")
-        print(f"  t {t:.6g} s: {int(o.sum())} originals, F ~ d^{a_fit:.2f}, {bad} breakable at or above F'; "
-              f"per class (mm) n: median F, F/F' 90 % / max: " + "; ".join(cells))
-    return over == 0
+                             f"{np.median(ratio[m]):.3f} / {np.percentile(ratio[m], 90):.3f} / {ratio[m].max():.3f}")
+        print(f"  t {t:.6g} s: {int(o.sum())} originals ({int(touch.sum())} touching: F ~ d^{a_fit:.2f}), "
+              f"{bad} breakable at or above F' (largest breakable F/F' {top:.4f}); per class (mm) n: "
+              f"median F, F/F' median / 90 % / max: " + "; ".join(cells))
+    print(f"  {checked} frames checked, d_lim {d_lim:.4g} mm, largest breakable F/F' {largest:.6f}")
+    if checked == 0:
+        print(f"{run}: no force-chain frame after the strengths were drawn: nothing checked")
+    return over == 0 and checked > 0
 
 
 def main():

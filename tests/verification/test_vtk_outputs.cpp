@@ -520,7 +520,9 @@ TEST(VtkRun, ForceChainPlotToolAgreesWithTheTimeseries) {
 // from the force-chain frames and its F' = strength pi R^2 sin^2(theta_0); a
 // breakable original at or above F' in a frame is one the criterion should
 // have broken, and makes it exit 1. The campaign's tiny crushable run, with
-// force chains; then the same frames against a theta_0 14 % lower.
+// force chains; then the same frames with sin^2(theta_0) scaled to 0.95 of
+// the largest F/F' found: every ratio scales by 1 / that, so the largest
+// becomes 1 / 0.95 and the tool must fail.
 TEST(VtkRun, BrokenBySizeLoadsStayUnderTheCriterionsLimit) {
   const fs::path dir = scratch("loads");
   std::ifstream in(fs::path(FRMDEM_SOURCE_DIR) / "tests/data/campaign/tiny_run.yaml");
@@ -529,6 +531,8 @@ TEST(VtkRun, BrokenBySizeLoadsStayUnderTheCriterionsLimit) {
   ASSERT_NE(yaml.find(off), std::string::npos);
   yaml.replace(yaml.find(off), off.size(), on);
   ASSERT_EQ(run_file(dir, yaml), 0);
+  const auto summary = nlohmann::json::parse(std::ifstream(dir / "out" / "summary.json"));
+  EXPECT_GT(int(summary["breakage"]["events"]), 0) << "the run must break something for the check to mean much";
   auto [rc, text] = check_with_tool(dir, "broken_by_size.py", "--loads");
   EXPECT_EQ(rc, 0) << text;
   const auto count = [](const std::string& t, const std::string& what) {
@@ -536,11 +540,18 @@ TEST(VtkRun, BrokenBySizeLoadsStayUnderTheCriterionsLimit) {
     for (auto at = t.find(what); at != std::string::npos; at = t.find(what, at + 1)) ++n;
     return n;
   };
-  const int frames = count(text, "originals, F ~ d^");
+  const int frames = count(text, " touching: F ~ d^");
   EXPECT_GE(frames, 5) << text;
   EXPECT_EQ(count(text, ", 0 breakable at or above F'"), frames) << text;
-  const auto summary = nlohmann::json::parse(std::ifstream(dir / "out" / "summary.json"));
-  EXPECT_GT(int(summary["breakage"]["events"]), 0) << "the run must break something for the check to mean much";
+  EXPECT_NE(text.find(fmt::format("{} frames checked, d_lim 1.6 mm", frames)), std::string::npos) << text;
+  const auto largest = [](const std::string& t) {
+    const std::string key = "frames checked, d_lim 1.6 mm, largest breakable F/F' ";
+    const auto at = t.find(key);
+    return at == std::string::npos ? -1.0 : std::stod(t.substr(at + key.size()));
+  };
+  const double top = largest(text);
+  ASSERT_GT(top, 0.3) << text;
+  ASSERT_LT(top, 1.0) << text;
 
   const fs::path resolved = dir / "out" / "config.resolved.yaml";
   std::ifstream rin(resolved);
@@ -550,12 +561,15 @@ TEST(VtkRun, BrokenBySizeLoadsStayUnderTheCriterionsLimit) {
   ASSERT_NE(at, std::string::npos);
   const auto end = cfg.find('\n', at);
   const double theta = std::stod(cfg.substr(at + 9, end - at - 9));
-  cfg.replace(at, end - at, fmt::format("theta_0: {:.17g}", 0.86 * theta));
+  const double lower = std::asin(std::sin(theta) * std::sqrt(0.95 * top));
+  cfg.replace(at, end - at, fmt::format("theta_0: {:.17g}", lower));
   std::ofstream(resolved) << cfg;
   std::tie(rc, text) = check_with_tool(dir, "broken_by_size.py", "--loads");
   EXPECT_NE(rc, 0) << text;
-  EXPECT_EQ(count(text, "originals, F ~ d^"), frames) << text;
+  EXPECT_EQ(count(text, " touching: F ~ d^"), frames) << text;
   EXPECT_LT(count(text, ", 0 breakable at or above F'"), frames) << text;
+  // The tool prints 6 decimals of the largest, so the expected value is taken to 1e-5.
+  EXPECT_NEAR(largest(text), 1 / 0.95, 1e-5) << text;
   fs::remove_all(dir);
 }
 
