@@ -270,3 +270,29 @@ TEST(Campaign, InterruptStopsStartingRunsAndResumes) {
   EXPECT_NE(log.find("resumed from checkpoint at step"), std::string::npos) << log;
   fs::remove_all(dir);
 }
+
+// --max-particles reaches every run of the campaign and not its run files:
+// with 380, the tiny DFM run's second event (366 + 2 x 13 daughters' worth)
+// would pass it, so the run stops on the guard and the campaign reports it
+// failed (exit 3); the derived run file still has no max_particles.
+TEST(Campaign, MaxParticlesReachesEveryRunButNotItsFile) {
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_campaign_max_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  fs::copy_file(FRMDEM_SOURCE_DIR "/tests/data/campaign/tiny_run.yaml", dir / "tiny_run.yaml");
+  std::ofstream(dir / "c.yaml") << "run: tiny_run.yaml\npressures: [100 kPa]\nlayouts: [dfm]\n";
+  const fs::path out = dir / "out";
+  EXPECT_EQ(run("campaign '" + (dir / "c.yaml").string() + "' --jobs 1 --max-particles 380 --out '" + out.string() + "'",
+                dir / "log"),
+            3)
+      << slurp(dir / "log");
+  EXPECT_NE(slurp(dir / "log").find("dfm_100kPa"), std::string::npos) << slurp(dir / "log");
+  EXPECT_NE(slurp(dir / "log").find("FAILED"), std::string::npos) << slurp(dir / "log");
+  const fs::path folder = out / "runs" / "dfm_100kPa";
+  const std::string log = slurp(folder / "log.txt") + slurp(folder / "stdout.txt");
+  EXPECT_NE(log.find("breakage.max_particles = 380 reached"), std::string::npos) << log;
+  EXPECT_NE(log.find("after 1 events"), std::string::npos) << "the first event fits under 380: " << log;
+  const YAML::Node y = YAML::LoadFile((folder / "run.yaml").string());
+  EXPECT_FALSE(y["breakage"]["max_particles"]) << "the limit is the command line's, not the file's";
+  fs::remove_all(dir);
+}
