@@ -6,6 +6,7 @@ threads, N rounds in turn. Prints the medians and the per-round ratios:
 
   pair  = 2 x alone / at-once   (the throughput two independent runs reach)
   2T    = alone / two-threads   (frmdem's speed-up)
+  share = 2T / pair               (of what two independent runs reach, per round)
 
 If `pair` is well under 2, the two CPUs share something (a physical core,
 memory bandwidth, a host neighbour) and the two-thread speed-up cannot pass
@@ -36,7 +37,7 @@ def main():
     if len(sys.argv) != 3:
         sys.exit(__doc__)
     n, cmd = int(sys.argv[1]), sys.argv[2]
-    alone, pair_t, two, pair_r, two_r = [], [], [], [], []
+    alone, pair_t, two, pair_r, two_r, share = [], [], [], [], [], []
     for _ in range(n):
         alone.append(loop_seconds(f"taskset -c 0 {cmd} --threads 1"))
         both = at_once(cmd)
@@ -44,12 +45,14 @@ def main():
         two.append(loop_seconds(f"{cmd} --threads 2"))
         pair_r.append(2 * alone[-1] / statistics.mean(both))
         two_r.append(alone[-1] / two[-1])
+        share.append(two_r[-1] / pair_r[-1])
         print(f"alone {alone[-1]:.3f} s  at once {both[0]:.3f} / {both[1]:.3f} s  two threads {two[-1]:.3f} s  "
-              f"pair {pair_r[-1]:.3f}  2T {two_r[-1]:.3f}", flush=True)
+              f"pair {pair_r[-1]:.3f}  2T {two_r[-1]:.3f}  share {share[-1]:.3f}", flush=True)
     print(f"medians over {n} rounds: alone {statistics.median(alone):.3f} s, at once (slower) "
           f"{statistics.median(pair_t):.3f} s, two threads {statistics.median(two):.3f} s; "
           f"pair {statistics.median(pair_r):.3f} (min {min(pair_r):.3f}, max {max(pair_r):.3f}), "
-          f"2T {statistics.median(two_r):.3f} (min {min(two_r):.3f}, max {max(two_r):.3f})")
+          f"2T {statistics.median(two_r):.3f} (min {min(two_r):.3f}, max {max(two_r):.3f}), "
+          f"share {statistics.median(share):.3f} (min {min(share):.3f}, max {max(share):.3f})")
 
 
 if __name__ == "__main__":
