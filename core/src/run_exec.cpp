@@ -1022,6 +1022,28 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                               : ""),
               !quiet);
     const BreakageTotals stage_breakage0 = pr.breakage0;
+    // A servo that cannot hold its target in a stage that is not settling
+    // (its speed limit too low for the strain rate, say) changes the test
+    // silently: said once per stage in the log, and its worst at the end.
+    const bool settling_stage = st.settle_ke > 0 || st.settle_unbalanced > 0 || st.settle_stress > 0;
+    constexpr double kServoTolerance = 0.05;
+    std::vector<double> servo_worst(sim->boundary_count(), 0.0);
+    auto watch_servos = [&] {
+      if (settling_stage) return;
+      for (std::size_t b = 0; b < sim->boundary_count(); ++b) {
+        const BoundaryState bs = sim->boundary(b).state();
+        if (bs.mode != "servo" || !(bs.target_stress > 0)) continue;
+        const double dev = bs.stress / bs.target_stress - 1;
+        if (std::abs(dev) <= std::abs(servo_worst[b])) continue;
+        if (std::abs(servo_worst[b]) <= kServoTolerance && std::abs(dev) > kServoTolerance)
+          out.log(fmt::format("warning: stage '{}': servo '{}' is {:+.1f} % off its target stress ({:.4g} Pa against "
+                              "{:.4g} Pa) at t = {:.6g} s; if it stays off, its max_velocity may be too low for the "
+                              "stage's strain rate",
+                              st.name, sim->boundary_name(b), 100 * dev, bs.stress, bs.target_stress, sim->time()),
+                  true);
+        servo_worst[b] = dev;
+      }
+    };
     // Everything the run needs to continue from here, with the kernel's,
     // boundaries' and criterion's own state.
     auto save_checkpoint = [&](const std::string& why, bool resumable) {
@@ -1063,6 +1085,7 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
         const std::uint64_t ns = sim->step_count() - s0;
         if (out_every > 0 ? sim->time() >= pr.next_out - 1e-12 * out_every : ns >= pr.next_out_step - s0) {
           sim->bus.publish(OutputDue{*sim, "timeseries"});
+          watch_servos();
           if (out_every > 0) pr.next_out += out_every;
           else pr.next_out_step += out_steps;
         }
@@ -1201,6 +1224,11 @@ int execute_run(const RunSpec& spec, PluginRegistry& registry, const RunOptions&
                         reason, sim->time(), sim->step_count() - s0, stage_wall),
             !quiet);
     if (exit_code == 3) out.log("error: " + message, true);
+    for (std::size_t b = 0; b < servo_worst.size(); ++b)
+      if (std::abs(servo_worst[b]) > kServoTolerance)
+        out.log(fmt::format("warning: stage '{}': servo '{}' was up to {:+.1f} % off its target stress{}", st.name,
+                            sim->boundary_name(b), 100 * servo_worst[b], resumed ? " (since the resume)" : ""),
+                true);
     stages.push_back({{"name", st.name},
                       {"end_reason", reason},
                       {"start_time", t0},

@@ -64,6 +64,8 @@ TEST(Campaign, RunsTheMatrixComparesAndResumes) {
     const fs::path f = dir / "runs" / l;
     sum[l] = nlohmann::json::parse(std::ifstream(f / "summary.json"));
     EXPECT_EQ(sum[l]["status"], "completed") << l;
+    // The servos held their targets (within 5 %) through the shear.
+    EXPECT_EQ(slurp(f / "log.txt").find("servo '"), std::string::npos) << l << ": " << slurp(f / "log.txt");
     // The derived run file: every protocol stress at the run's pressure, the layout swapped or breakage gone.
     const YAML::Node y = YAML::LoadFile((f / "run.yaml").string());
     const std::string want = l.find("200") != std::string::npos ? "200 kPa" : "100 kPa";
@@ -294,5 +296,29 @@ TEST(Campaign, MaxParticlesReachesEveryRunButNotItsFile) {
   EXPECT_NE(log.find("after 1 events"), std::string::npos) << "the first event fits under 380: " << log;
   const YAML::Node y = YAML::LoadFile((folder / "run.yaml").string());
   EXPECT_FALSE(y["breakage"]["max_particles"]) << "the limit is the command line's, not the file's";
+  fs::remove_all(dir);
+}
+
+// A servo whose speed limit is too low for the shear's strain rate cannot
+// hold sigma_3: the log says so once, with the stress against the target,
+// and again at the stage's end with the worst of it.
+TEST(Campaign, AServoThatCannotHoldItsTargetIsWarnedOf) {
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_servo_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string yaml = slurp(FRMDEM_SOURCE_DIR "/tests/data/campaign/tiny_run.yaml");
+  const std::string wall = "      wall: {mode: servo, stress: 100 kPa}\n    stop: {time: 1 s";
+  ASSERT_NE(yaml.find(wall), std::string::npos);
+  yaml.replace(yaml.find(wall), wall.size(),
+               "      wall: {mode: servo, stress: 100 kPa, max_velocity: 1e-4 m/s}\n    stop: {time: 1 s");
+  std::ofstream(dir / "run.yaml") << yaml;
+  run("run '" + (dir / "run.yaml").string() + "' --quiet --out '" + (dir / "out").string() + "'", dir / "log");
+  const std::string log = slurp(dir / "out" / "log.txt");
+  const auto first = log.find("warning: stage 'shear': servo 'wall' is +");
+  ASSERT_NE(first, std::string::npos) << log;
+  EXPECT_EQ(log.find("warning: stage 'shear': servo 'wall' is ", first + 1), std::string::npos) << "once: " << log;
+  EXPECT_NE(log.find("off its target stress (1.0", first), std::string::npos) << "just past 5 %: " << log;
+  EXPECT_NE(log.find("warning: stage 'shear': servo 'wall' was up to +"), std::string::npos) << log;
+  EXPECT_EQ(log.find("stage 'consolidate': servo"), std::string::npos) << "settling stages ramp: " << log;
   fs::remove_all(dir);
 }
