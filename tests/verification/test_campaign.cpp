@@ -7,6 +7,7 @@
 #include <unistd.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -320,5 +321,45 @@ TEST(Campaign, AServoThatCannotHoldItsTargetIsWarnedOf) {
   EXPECT_NE(log.find("off its target stress (1.0", first), std::string::npos) << "just past 5 %: " << log;
   EXPECT_NE(log.find("warning: stage 'shear': servo 'wall' was up to +"), std::string::npos) << log;
   EXPECT_EQ(log.find("stage 'consolidate': servo"), std::string::npos) << "settling stages ramp: " << log;
+  fs::remove_all(dir);
+}
+
+// The paper campaign's base file at its highest pressure without breakage:
+// its lateral wall holds sigma_3 through the whole shear. With the servo's
+// default speed limit (0.05 m/s) sigma_3 rose to 1.48 times its value from
+// 19.6 % strain (docs/validation.md); the shear stage's limit must keep up.
+TEST(Campaign, ThePaperCampaignsWallHoldsSigma3AtTwoMegapascals) {
+  const fs::path dir = fs::temp_directory_path() / ("frmdem_paper2MPa_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "c.yaml") << "name: c\nrun: " FRMDEM_SOURCE_DIR "/examples/triaxial_expansion.yaml\n"
+                                   "pressures: [2 MPa]\nlayouts: [none]\nthreads: 1\n";
+  ASSERT_EQ(run("campaign '" + (dir / "c.yaml").string() + "' --quiet --out '" + (dir / "out").string() + "'",
+                dir / "log"),
+            0)
+      << slurp(dir / "log");
+  const fs::path folder = dir / "out" / "runs" / "none_2MPa";
+  const auto rows = csv(folder / "timeseries.csv");
+  ASSERT_GT(rows.size(), 100u);
+  const auto& head = rows.front();
+  auto column = [&](const std::string& name) {
+    const auto it = std::find(head.begin(), head.end(), name);
+    return static_cast<std::size_t>(it - head.begin());
+  };
+  const std::size_t stage = column("stage"), strain = column("axial_strain"), wall = column("wall_stress");
+  ASSERT_LT(wall, head.size());
+  double worst = 0, last_strain = 0;
+  std::size_t shear_rows = 0;
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    if (rows[i][stage] != "shear") continue;
+    ++shear_rows;
+    last_strain = std::stod(rows[i][strain]);
+    worst = std::max(worst, std::abs(std::stod(rows[i][wall]) / 2e6 - 1));
+  }
+  ASSERT_GT(shear_rows, 100u);
+  EXPECT_GT(last_strain, 0.30);
+  EXPECT_LT(worst, 0.02) << "largest deviation of the wall's stress from sigma_3 in the shear";
+  const std::string log = slurp(folder / "log.txt");
+  EXPECT_EQ(log.find("servo '"), std::string::npos) << log;
   fs::remove_all(dir);
 }
