@@ -53,6 +53,6 @@ protocol:
   - name: shear                    # drained: top platen at constant rate, sigma_3 held
     inertial_number: 1e-3
     boundaries:
-      wall: {mode: servo, stress: 100 kPa, max_velocity: 0.5 m/s}  # default 0.05: too slow at 1-2 MPa
+      wall: {mode: servo, stress: 100 kPa, integral_max_velocity: 0.5 m/s}  # follows a widening specimen past max_velocity
     stop: {time: 2 s, axial_strain: 30.2 %}
     output: {every: 0.25 ms, vtk_every: 10 ms}

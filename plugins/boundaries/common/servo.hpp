@@ -54,12 +54,16 @@ class Servo {
         quantity("servo_factor", "", "0.1", "automatic servo: fraction of the needed correction made per step"),
         quantity("servo_integral", "", "0.002", "integral action: fraction of the proportional speed accumulated per step"),
         quantity("max_velocity", "m/s", "0.05", "servo speed limit"),
+        quantity("integral_max_velocity", "m/s", "0",
+                 "limit of the integral term alone, > 0: the proportional speed keeps max_velocity and the two add "
+                 "(0: both within max_velocity)"),
     };
     v[1].min = 0;
     v[2].min = 0;
     v[2].max = 1;
     v[3].min = 0;
     v[4].min = 0;
+    v[5].min = 0;
     return v;
   }
 
@@ -70,6 +74,7 @@ class Servo {
     factor_ = c.quantity("servo_factor");
     integral_ = c.quantity("servo_integral");
     max_speed_ = c.quantity("max_velocity");
+    max_integral_ = c.quantity("integral_max_velocity");
     memory_ = 0;
     if (on && target_ <= 0) c.fail("stress", "a servo-controlled " + who + " needs a positive target stress");
   }
@@ -80,14 +85,18 @@ class Servo {
   void set_memory(double m) { memory_ = m; }
 
   // Speed for a stress error (signed so that a positive speed raises the stress).
+  // With a separate integral limit, a boundary that must keep moving faster
+  // than max_velocity (a wall following a widening specimen) can, while the
+  // proportional jumps after a breakage event stay within max_velocity.
   double speed(double error, double area, double stiffness, double dt) {
     const double p = servo_speed(error, gain_, factor_, area, stiffness, dt, max_speed_);
-    if (stiffness > 0 || gain_ > 0) memory_ = std::clamp(memory_ + integral_ * p, -max_speed_, max_speed_);
-    return std::clamp(p + memory_, -max_speed_, max_speed_);
+    const double m_max = max_integral_ > 0 ? max_integral_ : max_speed_;
+    if (stiffness > 0 || gain_ > 0) memory_ = std::clamp(memory_ + integral_ * p, -m_max, m_max);
+    return max_integral_ > 0 ? p + memory_ : std::clamp(p + memory_, -max_speed_, max_speed_);
   }
 
  private:
-  double target_ = 0, gain_ = 0, factor_ = 0.1, integral_ = 0.002, max_speed_ = 0.05;
+  double target_ = 0, gain_ = 0, factor_ = 0.1, integral_ = 0.002, max_speed_ = 0.05, max_integral_ = 0;
   double memory_ = 0;
 };
 
