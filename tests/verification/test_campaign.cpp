@@ -347,6 +347,8 @@ TEST(Campaign, ThePaperCampaignsWallHoldsSigma3AtTwoMegapascals) {
     return static_cast<std::size_t>(it - head.begin());
   };
   const std::size_t stage = column("stage"), strain = column("axial_strain"), wall = column("wall_stress");
+  ASSERT_LT(stage, head.size());
+  ASSERT_LT(strain, head.size());
   ASSERT_LT(wall, head.size());
   double worst = 0, last_strain = 0;
   std::size_t shear_rows = 0;
