@@ -33,7 +33,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML IOXMLParser)
-# Void fields (core/src/voids.cpp); the module brings TBB and Boost.Iostreams.
+# Void fields (core/src/io/voids.cpp); the module brings TBB and Boost.Iostreams.
 find_package(OpenVDB REQUIRED COMPONENTS openvdb)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)

@@ -3,14 +3,17 @@ include(GoogleTest)
 include(${PROJECT_SOURCE_DIR}/cmake/FrmdemPlugin.cmake)
 
 # Plugins that exist only for the loader tests, in their own folder so they
-# never show up in `frmdem plugins`.
+# never show up in `frmdem plugins`: plugins/<kind>/<name>.cpp builds
+# frmdem-<kind>-<name>.so, named as a real plugin is.
 set(FRMDEM_TEST_PLUGIN_DIR ${CMAKE_BINARY_DIR}/lib/frmdem/test-plugins)
-file(GLOB test_plugin_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plugins/*.cpp)
+file(GLOB test_plugin_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plugins/*/*.cpp)
 set(test_plugin_targets)
 foreach(src ${test_plugin_srcs})
   get_filename_component(name ${src} NAME_WE)
-  frmdem_add_plugin(test ${name} SOURCES ${src} OUTPUT_DIR ${FRMDEM_TEST_PLUGIN_DIR})
-  list(APPEND test_plugin_targets frmdem-test-${name})
+  get_filename_component(dir ${src} DIRECTORY)
+  get_filename_component(kind ${dir} NAME)
+  frmdem_add_plugin(${kind} ${name} SOURCES ${src} OUTPUT_DIR ${FRMDEM_TEST_PLUGIN_DIR})
+  list(APPEND test_plugin_targets frmdem-${kind}-${name})
 endforeach()
 
 file(GLOB test_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp
@@ -20,6 +23,8 @@ target_link_libraries(frmdem_tests PRIVATE frmdem::frmdem GTest::gtest GTest::gt
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX
                       VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOXMLParser
                       OpenVDB::openvdb)  # test_voids reads the grids and the .vdb back
+# Tests of the kernel's private pieces (the batched pair law) include them.
+target_include_directories(frmdem_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
 target_compile_definitions(frmdem_tests PRIVATE
   FRMDEM_TEST_PLUGIN_DIR="${FRMDEM_TEST_PLUGIN_DIR}"
   FRMDEM_PLUGIN_DIR="${FRMDEM_PLUGIN_DIR}"
@@ -58,6 +63,15 @@ foreach(f ${example_files})
              WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   endif()
 endforeach()
+# The plugin boundary's headers are those recorded with kPluginApiVersion
+# (tools/plugin_api.py says what to do when they changed).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME PluginApi.HeadersAreThoseRecordedWithTheVersion
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/plugin_api.py)
+# docs/reference.md is what `frmdem schema --markdown` prints.
+add_test(NAME Docs.ReferenceMatchesTheCode
+         COMMAND sh -c "'$<TARGET_FILE:frmdem-cli>' schema --markdown | diff -u '${PROJECT_SOURCE_DIR}/docs/reference.md' -")
+
 # Long versions of the stability tests (docs/stability.md), outside the
 # default suite: cmake -DFRMDEM_STRESS_TESTS=ON, then ctest -L stress.
 if(FRMDEM_STRESS_TESTS)

@@ -84,7 +84,7 @@ def read_vtk_xml(path):
 
 
 def coarse_grain(pts, rad, disp, vel, x0, z0, nx, nz, h, w, plane_y):
-    """frmdem's coarse_grain_section (core/src/fields.cpp) on a given grid."""
+    """frmdem's coarse_grain_section (core/src/measure/fields.cpp) on a given grid."""
     mass = rad ** 3  # one density: the constant factor cancels in the means
     W = np.zeros((nz, nx))
     U = np.zeros((nz, nx, 3))

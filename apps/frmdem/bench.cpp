@@ -1,7 +1,8 @@
 #include "bench.hpp"
 
-#include <frmdem/io.hpp>
-#include <frmdem/simulation.hpp>
+#include <frmdem/config/yaml.hpp>
+#include <frmdem/io/packing.hpp>
+#include <frmdem/kernel/simulation.hpp>
 
 #include <chrono>
 #include <fmt/format.h>

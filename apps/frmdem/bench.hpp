@@ -1,5 +1,5 @@
 #pragma once
-#include <frmdem/registry.hpp>
+#include <frmdem/run/registry.hpp>
 #include <string>
 
 namespace frmdem {

@@ -1,59 +1,143 @@
-// frmdem command line: run, check, campaign, plugins, bench.
+// frmdem command line: run, check, campaign, plugins, schema, bench.
 #include "bench.hpp"
+#include "campaign_exec.hpp"
+#include "schema.hpp"
 
-#include <frmdem/campaign.hpp>
-#include <frmdem/config.hpp>
-#include <frmdem/registry.hpp>
-#include <frmdem/run.hpp>
+#include <frmdem/config/error.hpp>
+#include <frmdem/run/registry.hpp>
+#include <frmdem/run/run.hpp>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <atomic>
+#include <csignal>
+#include <cstdlib>
 #include <filesystem>
-#include <iostream>
 
 namespace fs = std::filesystem;
 using namespace frmdem;
 
 namespace {
 
-void print_specs(const std::vector<config::ParamSpec>& specs, const char* indent) {
-  for (const auto& s : specs) {
-    fmt::print("{}{:<16} {:<10} default {:<14} {}\n", indent, s.name, s.unit.empty() ? "-" : s.unit,
-               s.default_value ? *s.default_value : "(required)", s.meaning);
-    // Choices and bounds, as the validator states them.
-    if (s.kind == config::Kind::Choice || s.min || s.max)
-      fmt::print("{}{:<16} {:<10}         {}\n", indent, "", "", config::describe(s));
-  }
+// A run stops at the next step it can checkpoint once this is set: Ctrl-C
+// and SIGTERM flush the outputs and write a checkpoint instead of killing.
+std::atomic<int> g_signal{0};
+extern "C" void on_signal(int s) { g_signal.store(s); }
+
+struct Commands {
+  CLI::App* run = nullptr;
+  CLI::App* check = nullptr;
+  CLI::App* campaign = nullptr;
+  CLI::App* plugins = nullptr;
+  CLI::App* schema = nullptr;
+  CLI::App* bench = nullptr;
+  std::string file, out_dir;
+  RunOptions run_options;
+  app::CampaignOptions campaign_options;
+  std::vector<std::string> plugin_dirs;
+  bool markdown = false;
+  BenchOptions bench_options;
+};
+
+void add_run(CLI::App& app, Commands& c) {
+  RunOptions& o = c.run_options;
+  c.run = app.add_subcommand("run", "run a YAML file and write its run folder");
+  c.run->add_option("file", c.file, "run file (YAML)")->required()->check(CLI::ExistingFile);
+  c.run->add_option("--out", c.out_dir, "run folder (default: runs/<file name without extension>)");
+  c.run->add_option("--threads", o.threads, "threads (overrides the file)");
+  c.run->add_flag("--quiet", o.quiet, "no progress lines");
+  c.run->add_flag("--resume", o.resume, "continue from the run folder's checkpoint/ (the run file must be unchanged)");
+  c.run->add_option("--checkpoint-every", o.checkpoint_every,
+                    "write a checkpoint every this many wall-clock seconds (overrides output.checkpoint_every; 0: none)")
+      ->check(CLI::NonNegativeNumber);
+  c.run->add_option("--max-particles", o.max_particles,
+                    "overrides breakage.max_particles; a run stopped on that limit resumes with a higher one");
+  c.check = app.add_subcommand("check", "validate a YAML run file without running it");
+  c.check->add_option("file", c.file, "run file (YAML)")->required()->check(CLI::ExistingFile);
 }
 
-int cmd_plugins(const std::vector<std::string>& extra) {
-  PluginRegistry reg;
-  std::vector<fs::path> ex(extra.begin(), extra.end());
-  reg.scan(PluginRegistry::default_search_path(ex));
-  if (reg.plugins().empty()) fmt::print("no plugins found\n");
-  for (PluginKind kind : {PluginKind::Boundary, PluginKind::Criterion, PluginKind::Layout}) {
-    for (const auto& p : reg.plugins()) {
-      if (p.info.kind != kind) continue;
-      fmt::print("{} {} (version {}, {})\n  {}\n", to_string(kind), p.info.name, p.info.version, p.path.string(),
-                 p.info.summary);
-      if (!p.info.params.empty()) {
-        fmt::print("  parameters:\n");
-        print_specs(p.info.params, "    ");
-      }
-      if (!p.info.controls.empty()) {
-        fmt::print("  stage settings (protocol[].boundaries.<name>):\n");
-        print_specs(p.info.controls, "    ");
-      }
-    }
-  }
+void add_campaign(CLI::App& app, Commands& c) {
+  app::CampaignOptions& o = c.campaign_options;
+  c.campaign = app.add_subcommand("campaign", "run a matrix of runs (pressures x layouts) and compare them");
+  c.campaign->add_option("file", c.file, "campaign file (YAML)")->required()->check(CLI::ExistingFile);
+  c.campaign->add_option("--out", c.out_dir, "campaign folder (default: runs/<file name without extension>)");
+  c.campaign->add_option("--jobs", o.jobs, "runs at once (default: cores / threads per run)");
+  c.campaign->add_option("--checkpoint-every", o.checkpoint_every,
+                         "wall-clock seconds between each run's checkpoints, so an interrupted run resumes (0: none)")
+      ->default_val(600)
+      ->check(CLI::NonNegativeNumber);
+  c.campaign->add_option("--max-particles", o.max_particles,
+                         "passed to every run: overrides breakage.max_particles without changing the run files, so "
+                         "runs stopped on that limit resume with a higher one");
+  c.campaign->add_flag("--quiet", o.quiet, "no progress lines");
+  c.campaign->add_flag("--dry-run", o.dry_run, "write and validate the run files, run nothing");
+  c.campaign->add_flag("--compare-only", o.compare_only,
+                       "write comparison/ from the runs completed so far; write no run file, run nothing")
+      ->excludes("--dry-run");
+}
+
+void add_others(CLI::App& app, Commands& c) {
+  c.plugins = app.add_subcommand("plugins", "list every plugin found, with its parameters");
+  c.plugins->add_option("--path", c.plugin_dirs, "extra plugin folders to search first");
+  c.schema = app.add_subcommand("schema", "every run-file section's and plugin's parameters");
+  c.schema->add_flag("--markdown", c.markdown, "as docs/reference.md (generated from this output)");
+  BenchOptions& b = c.bench_options;
+  c.bench = app.add_subcommand("bench", "time a benchmark scene (x y z r per line) with the bench physics");
+  c.bench->add_option("scene", b.scene, "scene file (.xyzr)")->required()->check(CLI::ExistingFile);
+  c.bench->add_option("--steps", b.steps, "steps")->default_val(1000);
+  c.bench->add_option("--dt", b.dt, "time step, s")->required();
+  c.bench->add_option("--threads", b.threads, "threads")->default_val(1);
+  c.bench->add_option("--skin", b.skin, "Verlet skin, m")->default_val(1e-4);
+}
+
+int run(Commands& c, PluginRegistry& reg) {
+  reg.scan(plugin_search_path(c.file));
+  const RunSpec spec = load_run_spec(c.file, reg);
+  RunOptions& o = c.run_options;
+  o.out_dir = c.out_dir;
+  o.stop = StopToken(&g_signal);
+  // Tests stop a run at a given step as SIGTERM would, deterministically.
+  if (const char* s = std::getenv("FRMDEM_STOP_AT_STEP")) o.stop_at_step = std::strtoull(s, nullptr, 10);
+  auto old_int = std::signal(SIGINT, on_signal);
+  auto old_term = std::signal(SIGTERM, on_signal);
+  const int code = execute_run(spec, reg, o);
+  std::signal(SIGINT, old_int);
+  std::signal(SIGTERM, old_term);
+  return code;
+}
+
+int check(const Commands& c, PluginRegistry& reg) {
+  reg.scan(plugin_search_path(c.file));
+  const RunSpec spec = load_run_spec(c.file, reg);
+  // Everything `run` does before its first step: particles, boundaries and their references.
+  auto sim = build_simulation(spec, reg);
+  sim->init();
+  fmt::print("{}: OK ({} particles, {} boundaries, {} stages, time step {:.4g} s)\n", c.file, sim->particles.size(),
+             spec.boundaries.size(), spec.stages.size(), sim->dt());
+  return 0;
+}
+
+int campaign(Commands& c, PluginRegistry& reg) {
+  reg.scan(plugin_search_path(c.file));
+  const CampaignSpec spec = load_campaign(c.file, reg);
+  app::CampaignOptions& o = c.campaign_options;
+  o.out_dir = c.out_dir;
+  o.frmdem_exe = fs::read_symlink("/proc/self/exe");  // each run is this same binary
+  return app::run_campaign(spec, reg, o);
+}
+
+int plugins(const Commands& c, PluginRegistry& reg) {
+  reg.scan(PluginRegistry::default_search_path(std::vector<fs::path>(c.plugin_dirs.begin(), c.plugin_dirs.end())));
+  fmt::print("{}", app::plugins_text(reg));
   for (const auto& problem : reg.problems()) fmt::print(stderr, "warning: {}\n", problem);
   return 0;
 }
 
-int report(const std::exception& e) {
-  fmt::print(stderr, "error: {}\n", e.what());
-  return 2;
+int schema(const Commands& c, PluginRegistry& reg) {
+  reg.scan(PluginRegistry::default_search_path());
+  fmt::print("{}", c.markdown ? app::schema_markdown(reg) : app::schema_text(reg));
+  return 0;
 }
 
 }  // namespace
@@ -62,63 +146,10 @@ int main(int argc, char** argv) {
   CLI::App app{"frmdem: discrete element simulation of crushable granular materials"};
   app.set_version_flag("--version", std::string("frmdem ") + FRMDEM_VERSION);
   app.require_subcommand(1);
-
-  std::string run_file, out_dir;
-  int threads = 0;
-  bool quiet = false;
-  auto* run = app.add_subcommand("run", "run a YAML file and write its run folder");
-  run->add_option("file", run_file, "run file (YAML)")->required()->check(CLI::ExistingFile);
-  run->add_option("--out", out_dir, "run folder (default: runs/<file name without extension>)");
-  run->add_option("--threads", threads, "threads (overrides the file)");
-  run->add_flag("--quiet", quiet, "no progress lines");
-  bool resume = false;
-  run->add_flag("--resume", resume, "continue from the run folder's checkpoint/ (the run file must be unchanged)");
-  double checkpoint_every = -1;
-  run->add_option("--checkpoint-every", checkpoint_every,
-                  "write a checkpoint every this many wall-clock seconds (overrides output.checkpoint_every; 0: none)")
-      ->check(CLI::NonNegativeNumber);
-  std::size_t max_particles = 0;
-  run->add_option("--max-particles", max_particles,
-                  "overrides breakage.max_particles; a run stopped on that limit resumes with a higher one");
-
-  std::string check_file;
-  auto* check = app.add_subcommand("check", "validate a YAML run file without running it");
-  check->add_option("file", check_file, "run file (YAML)")->required()->check(CLI::ExistingFile);
-
-  std::string campaign_file, campaign_out;
-  int jobs = 0;
-  auto* campaign = app.add_subcommand("campaign", "run a matrix of runs (pressures x layouts) and compare them");
-  campaign->add_option("file", campaign_file, "campaign file (YAML)")->required()->check(CLI::ExistingFile);
-  campaign->add_option("--out", campaign_out, "campaign folder (default: runs/<file name without extension>)");
-  campaign->add_option("--jobs", jobs, "runs at once (default: cores / threads per run)");
-  double campaign_checkpoint = 600;
-  campaign->add_option("--checkpoint-every", campaign_checkpoint,
-                       "wall-clock seconds between each run's checkpoints, so an interrupted run resumes (0: none)")
-      ->default_val(600)
-      ->check(CLI::NonNegativeNumber);
-  campaign->add_option("--max-particles", max_particles,
-                       "passed to every run: overrides breakage.max_particles without changing the run files, so "
-                       "runs stopped on that limit resume with a higher one");
-  bool dry_run = false;
-  campaign->add_flag("--quiet", quiet, "no progress lines");
-  campaign->add_flag("--dry-run", dry_run, "write and validate the run files, run nothing");
-  bool compare_only = false;
-  campaign->add_flag("--compare-only", compare_only,
-                     "write comparison/ from the runs completed so far; write no run file, run nothing")
-      ->excludes("--dry-run");
-
-  std::vector<std::string> plugin_dirs;
-  auto* plugins = app.add_subcommand("plugins", "list every plugin found, with its parameters");
-  plugins->add_option("--path", plugin_dirs, "extra plugin folders to search first");
-
-  BenchOptions bo;
-  auto* bench = app.add_subcommand("bench", "time a benchmark scene (x y z r per line) with the bench physics");
-  bench->add_option("scene", bo.scene, "scene file (.xyzr)")->required()->check(CLI::ExistingFile);
-  bench->add_option("--steps", bo.steps, "steps")->default_val(1000);
-  bench->add_option("--dt", bo.dt, "time step, s")->required();
-  bench->add_option("--threads", bo.threads, "threads")->default_val(1);
-  bench->add_option("--skin", bo.skin, "Verlet skin, m")->default_val(1e-4);
-
+  Commands c;
+  add_run(app, c);
+  add_campaign(app, c);
+  add_others(app, c);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -126,57 +157,21 @@ int main(int argc, char** argv) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 2;
   }
-
   // Outlives every object and exception that came from a plugin library.
   PluginRegistry reg;
   try {
-    if (*run) {
-      reg.scan(plugin_search_path(run_file));
-      RunSpec spec = load_run_spec(run_file, reg);
-      RunOptions opt;
-      opt.out_dir = out_dir;
-      opt.threads = threads;
-      opt.quiet = quiet;
-      opt.resume = resume;
-      opt.checkpoint_every = checkpoint_every;
-      opt.max_particles = max_particles;
-      return execute_run(spec, reg, opt);
-    }
-    if (*check) {
-      reg.scan(plugin_search_path(check_file));
-      RunSpec spec = load_run_spec(check_file, reg);
-      // Everything `run` does before its first step: particles, boundaries and their references.
-      auto sim = build_simulation(spec, reg);
-      sim->init();
-      fmt::print("{}: OK ({} particles, {} boundaries, {} stages, time step {:.4g} s)\n", check_file,
-                 sim->particles.size(), spec.boundary_names.size(), spec.stages.size(), sim->dt());
-      return 0;
-    }
-    if (*campaign) {
-      reg.scan(plugin_search_path(campaign_file));
-      const CampaignSpec spec = load_campaign(campaign_file, reg);
-      CampaignOptions opt;
-      opt.out_dir = campaign_out;
-      opt.jobs = jobs;
-      opt.checkpoint_every = campaign_checkpoint;
-      opt.max_particles = max_particles;
-      opt.quiet = quiet;
-      opt.dry_run = dry_run;
-      opt.compare_only = compare_only;
-      opt.frmdem_exe = fs::read_symlink("/proc/self/exe");  // each run is this same binary
-      return run_campaign(spec, reg, opt);
-    }
-    if (*plugins) return cmd_plugins(plugin_dirs);
-    if (*bench) {
+    if (*c.run) return run(c, reg);
+    if (*c.check) return check(c, reg);
+    if (*c.campaign) return campaign(c, reg);
+    if (*c.plugins) return plugins(c, reg);
+    if (*c.schema) return schema(c, reg);
+    if (*c.bench) {
       reg.scan(PluginRegistry::default_search_path());
-      return run_bench(bo, reg);
+      return run_bench(c.bench_options, reg);
     }
-  } catch (const config::ConfigError& e) {
-    return report(e);
-  } catch (const PluginError& e) {
-    return report(e);
   } catch (const std::exception& e) {
-    return report(e);
+    fmt::print(stderr, "error: {}\n", e.what());
+    return 2;
   }
   return 0;
 }

@@ -2,7 +2,8 @@
 // writes nothing; a run writes its folder; a later run starts from its packing.
 #include "../cli_support.hpp"
 
-#include <frmdem/io.hpp>
+#include <frmdem/config/yaml.hpp>
+#include <frmdem/io/packing.hpp>
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 

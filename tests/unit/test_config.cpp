@@ -1,7 +1,7 @@
 // Configuration validation: values in SI, defaults, and file:line:column errors.
 // Every YAML text below is written so the line and column of each key and
 // value can be read off it (lines and columns are 1-based).
-#include <frmdem/config.hpp>
+#include <frmdem/config/yaml.hpp>
 
 #include <gtest/gtest.h>
 
@@ -84,7 +84,7 @@ TEST(Config, GivenValuesAreConvertedToSiAndDefaultsFilled) {
   EXPECT_DOUBLE_EQ(p.quantity("friction"), 0.3);
   EXPECT_EQ(p.quantities("gravity"), (std::vector<double>{0.0, 0.0, -9.81}));
   EXPECT_EQ(p.integer("seed"), 1000);
-  EXPECT_EQ(p.node("stages")[0]["name"].Scalar(), "consolidate");
+  EXPECT_EQ(yaml_of(p, "stages")[0]["name"].Scalar(), "consolidate");
   EXPECT_TRUE(p.given("young"));
   EXPECT_TRUE(p.has("stages"));
 
@@ -103,7 +103,7 @@ TEST(Config, OptionalNodeWithoutValueIsAbsent) {
   const auto p = validate_material("material:\n  young: 1 GPa\n");
   EXPECT_FALSE(p.has("stages"));
   EXPECT_FALSE(p.given("stages"));
-  EXPECT_TRUE(p.node("stages").IsNull());
+  EXPECT_TRUE(yaml_of(p, "stages").IsNull());
 }
 
 TEST(Config, WhereGivesValueLocationOrMapLocationWhenDefaulted) {
@@ -247,7 +247,7 @@ TEST(Config, IgnoredKeysPassThroughUnchecked) {
   const YAML::Node doc = YAML::Load("layout:\n  type: dfm\n  young: 1 GPa\n");
   const auto p = cfg::validate(doc["layout"], material_spec(), "test.yaml", "layout (dfm)", {"type"});
   EXPECT_TRUE(p.given("type"));
-  EXPECT_EQ(p.node("type").Scalar(), "dfm");
+  EXPECT_EQ(yaml_of(p, "type").Scalar(), "dfm");
   EXPECT_THROW((void)p.string("type"), std::logic_error);
 }
 
@@ -305,7 +305,7 @@ TEST(Config, ResolvedHoldsEveryKeyInSiAndRoundTrips) {
       "  pressures: [50 kPa, 0.1 MPa, 1e6]\n"
       "  stages: {consolidate: 100 kPa}\n");
   const auto p = cfg::validate(doc["layout"], material_spec(), "test.yaml", "layout", {"type"});
-  const YAML::Node r = p.resolved();
+  const YAML::Node r = resolved(p);
   ASSERT_TRUE(r.IsMap());
   EXPECT_EQ(r.size(), 11u);  // ten declared keys plus the pass-through "type"
   EXPECT_EQ(r.begin()->first.Scalar(), "type");
@@ -331,13 +331,13 @@ TEST(Config, ResolvedHoldsEveryKeyInSiAndRoundTrips) {
   EXPECT_EQ(q.string("mode"), "fixed");
   EXPECT_EQ(q.quantities("pressures"), p.quantities("pressures"));
   EXPECT_EQ(q.quantities("gravity"), p.quantities("gravity"));
-  EXPECT_EQ(q.node("stages")["consolidate"].Scalar(), "100 kPa");
+  EXPECT_EQ(yaml_of(q, "stages")["consolidate"].Scalar(), "100 kPa");
   EXPECT_TRUE(q.given("density"));
 }
 
 TEST(Config, ResolvedWritesAbsentOptionalAsNull) {
   const auto p = validate_material("material:\n  young: 1 GPa\n");
-  const YAML::Node r = p.resolved();
+  const YAML::Node r = resolved(p);
   ASSERT_TRUE(r["stages"].IsDefined());
   EXPECT_TRUE(r["stages"].IsNull());
 }

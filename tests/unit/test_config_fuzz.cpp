@@ -6,8 +6,8 @@
 #include "../cli_support.hpp"
 #include "../verification/test_support.hpp"
 
-#include <frmdem/campaign.hpp>
-#include <frmdem/run.hpp>
+#include <frmdem/run/campaign.hpp>
+#include <frmdem/run/run.hpp>
 
 #include <gtest/gtest.h>
 #include <unistd.h>

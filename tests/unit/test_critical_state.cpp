@@ -1,6 +1,6 @@
 // Critical-state fits against hand-made points with known lines, and a
 // least-squares slope worked out by hand.
-#include <frmdem/critical_state.hpp>
+#include <frmdem/measure/critical_state.hpp>
 
 #include <gtest/gtest.h>
 

@@ -2,7 +2,7 @@
 // of spheres against hand numbers, and the breakage potential against the
 // area it is defined as (between the curve, the 0.074 mm line and 100 %
 // passing on a log10 size axis), integrated numerically.
-#include <frmdem/measure.hpp>
+#include <frmdem/measure/measure.hpp>
 
 #include <gtest/gtest.h>
 

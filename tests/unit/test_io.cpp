@@ -1,10 +1,13 @@
 // Output files read back the way their users read them: VTK files with
 // VTK's own readers, packings and CSVs as text, atomic writes by listing
 // the folder.
-#include <frmdem/io.hpp>
+#include <frmdem/io/packing.hpp>
+#include <frmdem/io/vtk.hpp>
+#include <frmdem/io/files.hpp>
 #include <frmdem/plugin/boundary.hpp>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <vtkCellArray.h>
 #include <vtkDataArray.h>

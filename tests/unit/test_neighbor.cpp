@@ -1,7 +1,7 @@
 // Neighbour list: equality with brute force for wide size ratios, history
 // carried by ids across rebuilds, the Verlet-skin rebuild rule, and O(N) cost.
-#include <frmdem/neighbor.hpp>
-#include <frmdem/particles.hpp>
+#include <frmdem/kernel/neighbor.hpp>
+#include <frmdem/kernel/particles.hpp>
 
 #include <gtest/gtest.h>
 

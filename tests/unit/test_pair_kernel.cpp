@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "../../core/src/pair_eval.hpp"
+#include "kernel/contact/pair_eval.hpp"
 
 namespace frmdem {
 namespace {

@@ -1,7 +1,8 @@
 // Plugin registry: loading, checking and looking up plugin libraries, and
 // keeping them loaded for the objects they create. Uses the libraries built
-// from tests/plugins/*.cpp into FRMDEM_TEST_PLUGIN_DIR.
-#include <frmdem/registry.hpp>
+// from tests/plugins/<kind>/<name>.cpp into FRMDEM_TEST_PLUGIN_DIR.
+#include <frmdem/config/yaml.hpp>
+#include <frmdem/run/registry.hpp>
 
 #include <gtest/gtest.h>
 #include <dlfcn.h>
@@ -113,9 +114,9 @@ TEST(PluginKindName, IsTheYamlWord) {
 TEST_F(PluginRegistryTest, ScanLoadsTheGoodLibrariesAndRecordsTheBadOnes) {
   std::vector<std::string> loaded;
   for (const auto& p : registry.plugins()) loaded.push_back(p.info.name);
-  // Sorted file order: good_boundary, good_layout, throwing_factory.
-  EXPECT_EQ(loaded, (std::vector<std::string>{"test_plane", "test_halves", "test_throwing_factory"}));
-  EXPECT_EQ(registry.problems().size(), 3u);  // api_mismatch, no_entry, throwing_info
+  // Sorted file order: frmdem-boundary-test_plane, -test_throwing_factory, frmdem-layout-test_halves.
+  EXPECT_EQ(loaded, (std::vector<std::string>{"test_plane", "test_throwing_factory", "test_halves"}));
+  EXPECT_EQ(registry.problems().size(), 4u);  // api_mismatch, misnamed, no_entry, throwing_info
   EXPECT_EQ(registry.names(PluginKind::Boundary), (std::vector<std::string>{"test_plane", "test_throwing_factory"}));
   EXPECT_EQ(registry.names(PluginKind::Layout), (std::vector<std::string>{"test_halves"}));
   EXPECT_TRUE(registry.names(PluginKind::Criterion).empty());
@@ -127,7 +128,7 @@ TEST_F(PluginRegistryTest, GoodPluginInfoIsAsDeclared) {
   EXPECT_EQ(p.info.kind, PluginKind::Boundary);
   EXPECT_EQ(p.info.version, "1.2.0");
   EXPECT_EQ(p.info.summary, "fixed plane z = height (loader test)");
-  EXPECT_EQ(p.path.filename(), "frmdem-test-good_boundary.so");
+  EXPECT_EQ(p.path.filename(), "frmdem-boundary-test_plane.so");
   ASSERT_EQ(p.info.params.size(), 1u);
   EXPECT_EQ(p.info.params[0].name, "height");
   EXPECT_EQ(p.info.params[0].kind, config::Kind::Quantity);
@@ -180,7 +181,7 @@ TEST_F(PluginRegistryTest, LayoutFromPluginKeepsTheParentVolume) {
 }
 
 TEST(PluginRegistry, ObjectOutlivesTheRegistryThatLoadedIt) {
-  const fs::path lib = kDir / "frmdem-test-good_boundary.so";
+  const fs::path lib = kDir / "frmdem-boundary-test_plane.so";
   std::shared_ptr<Boundary> wall;
   {
     PluginRegistry registry;
@@ -227,7 +228,7 @@ TEST_F(PluginRegistryTest, NoPluginOfAKindNamesTheFoldersSearched) {
 
 TEST(PluginRegistry, ApiMismatchIsRefusedNamingBothVersions) {
   PluginRegistry registry;
-  const fs::path lib = kDir / "frmdem-test-api_mismatch.so";
+  const fs::path lib = kDir / "frmdem-boundary-test_api_mismatch.so";
   const std::string msg = error_of([&] { registry.load(lib); });
   const std::string expected = "plugin library " + lib.string() + " was built for plugin API " +
                                std::to_string(kPluginApiVersion + 1) + ", this frmdem uses API " +
@@ -237,17 +238,26 @@ TEST(PluginRegistry, ApiMismatchIsRefusedNamingBothVersions) {
 }
 
 TEST_F(PluginRegistryTest, ApiMismatchFoundByScanIsAProblem) {
-  EXPECT_NE(problem_about(registry, "frmdem-test-api_mismatch.so").find("was built for plugin API"),
+  EXPECT_NE(problem_about(registry, "frmdem-boundary-test_api_mismatch.so").find("was built for plugin API"),
             std::string::npos);
 }
 
+TEST_F(PluginRegistryTest, ALibraryNamedForAnotherPluginIsRefused) {
+  const std::string p = problem_about(registry, "frmdem-boundary-test_misnamed.so");
+  EXPECT_NE(p.find("declares boundary plugin 'test_other_name', but its file is named for boundary plugin "
+                   "'test_misnamed'"),
+            std::string::npos)
+      << p;
+  EXPECT_THROW(registry.find(PluginKind::Boundary, "test_other_name"), PluginError);
+}
+
 TEST_F(PluginRegistryTest, LibraryWithoutEntryIsAProblemNotACrash) {
-  const std::string p = problem_about(registry, "frmdem-test-no_entry.so");
+  const std::string p = problem_about(registry, "frmdem-boundary-test_no_entry.so");
   EXPECT_NE(p.find("is not a frmdem plugin: it exports no 'frmdem_plugin_entry'"), std::string::npos) << p;
 }
 
 TEST_F(PluginRegistryTest, ExceptionWhileDescribingItselfIsAProblem) {
-  const std::string p = problem_about(registry, "frmdem-test-throwing_info.so");
+  const std::string p = problem_about(registry, "frmdem-boundary-test_throwing_info.so");
   EXPECT_NE(p.find("failed while describing itself: test_throwing_info cannot describe itself"), std::string::npos)
       << p;
 }
@@ -280,13 +290,13 @@ TEST(PluginRegistry, MissingFolderIsAProblem) {
 
 TEST(PluginRegistry, FirstLibraryFoundForANameWinsAndTheDuplicateIsNoted) {
   TempDir tmp("duplicate");
-  fs::copy_file(kDir / "frmdem-test-good_boundary.so", tmp.path() / "frmdem-copy-of-plane.so");
+  fs::copy_file(kDir / "frmdem-boundary-test_plane.so", tmp.path() / "frmdem-boundary-test_plane.so");
   PluginRegistry registry;
   registry.scan({kDir, tmp.path()});
-  EXPECT_EQ(registry.find(PluginKind::Boundary, "test_plane").path, kDir / "frmdem-test-good_boundary.so");
-  const std::string p = problem_about(registry, "frmdem-copy-of-plane.so");
+  EXPECT_EQ(registry.find(PluginKind::Boundary, "test_plane").path, kDir / "frmdem-boundary-test_plane.so");
+  const std::string p = problem_about(registry, (tmp.path() / "frmdem-boundary-test_plane.so").string());
   EXPECT_NE(p.find("provides boundary plugin 'test_plane', which is already loaded from " +
-                   (kDir / "frmdem-test-good_boundary.so").string()),
+                   (kDir / "frmdem-boundary-test_plane.so").string()),
             std::string::npos)
       << p;
 }
@@ -295,7 +305,7 @@ TEST(PluginRegistry, FolderListedTwiceIsScannedOnce) {
   PluginRegistry registry;
   registry.scan({kDir, kDir / "."});
   EXPECT_EQ(registry.plugins().size(), 3u);
-  EXPECT_EQ(registry.problems().size(), 3u);
+  EXPECT_EQ(registry.problems().size(), 4u);
 }
 
 TEST(PluginRegistry, SearchPathIsExtraThenEnvironmentThenExistingFoldersOnly) {
@@ -314,5 +324,5 @@ TEST(PluginRegistry, PluginPathEnvironmentVariableFindsPlugins) {
   ScopedEnv env("FRMDEM_PLUGIN_PATH", kDir.string());
   PluginRegistry registry;
   registry.scan(PluginRegistry::default_search_path());
-  EXPECT_EQ(registry.find(PluginKind::Boundary, "test_plane").path, kDir / "frmdem-test-good_boundary.so");
+  EXPECT_EQ(registry.find(PluginKind::Boundary, "test_plane").path, kDir / "frmdem-boundary-test_plane.so");
 }

@@ -1,5 +1,6 @@
 // Units and quantities: conversion to SI and the wording of unit errors.
-#include <frmdem/config.hpp>
+#include <frmdem/config/units.hpp>
+#include <frmdem/config/yaml.hpp>
 
 #include <gtest/gtest.h>
 

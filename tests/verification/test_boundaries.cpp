@@ -7,7 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <frmdem/random.hpp>
+#include <frmdem/kernel/random.hpp>
 
 using namespace frmdem;
 

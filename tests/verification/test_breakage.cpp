@@ -3,7 +3,8 @@
 // expansion relaxation against the overlap layout, thread independence.
 #include "test_support.hpp"
 
-#include <frmdem/random.hpp>
+#include <frmdem/io/checkpoint.hpp>
+#include <frmdem/kernel/random.hpp>
 
 #include <gtest/gtest.h>
 
@@ -227,9 +228,11 @@ TEST(Breakage, VolumeAndMassChangeByTheSumOfTheEvents) {
         all.push_back(r);
       }
     };
-    sim.bus.subscribe<frmdem::Breakage>([&](const frmdem::Breakage& e) { count(e.sim.breakage_events()); });
-    count(sim.breakage_events());  // the first force pass, in init(), published before anyone listened
-    for (int s = 0; s < 200; ++s) sim.step();
+    count(sim.breakage_events());  // the first force pass, in init()
+    for (int s = 0; s < 200; ++s) {
+      sim.step();
+      count(sim.breakage_events());  // those of this step's force pass
+    }
     ASSERT_GT(events, 10u) << lay;
     std::size_t small = 0, daughters = 0;
     for (const auto& r : all) {

@@ -3,7 +3,7 @@
 #include "test_support.hpp"
 
 #include <frmdem/plugin/plugin.hpp>
-#include <frmdem/random.hpp>
+#include <frmdem/kernel/random.hpp>
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>

@@ -2,7 +2,7 @@
 // spheres in a box, and bit-identical determinism across runs and threads.
 #include "test_support.hpp"
 
-#include <frmdem/random.hpp>
+#include <frmdem/kernel/random.hpp>
 
 #include <gtest/gtest.h>
 

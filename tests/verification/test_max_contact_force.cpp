@@ -3,7 +3,7 @@
 // and sigma_lim_0 from sigma_n_0 (Eq. 9) or from kappa / f(chi, nu) (Eqs. 3, 7).
 #include "test_support.hpp"
 
-#include <frmdem/random.hpp>
+#include <frmdem/kernel/random.hpp>
 
 #include <gtest/gtest.h>
 

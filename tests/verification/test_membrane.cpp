@@ -178,8 +178,8 @@ TEST(MembraneBoundary, BinnedDetectEqualsBruteForceOn3000Spheres) {
   auto m = specimen_membrane();
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(0, 1);
-  YAML::Node saved = m->save();
-  auto pos = saved["positions"].as<std::vector<double>>();
+  SavedState saved = m->save();
+  auto pos = saved.numbers("positions");
   const std::size_t nn = pos.size() / 3;
   for (std::size_t a = 48; a + 48 < nn; ++a) {  // interior rings: +-0.3 mm radially, +-0.2 mm axially
     const double s = 1 + 0.03 * (2 * u(rng) - 1);
@@ -187,7 +187,7 @@ TEST(MembraneBoundary, BinnedDetectEqualsBruteForceOn3000Spheres) {
     pos[3 * a + 1] *= s;
     pos[3 * a + 2] += 0.0002 * (2 * u(rng) - 1);
   }
-  saved["positions"] = pos;
+  saved.set("positions", pos);
   m->load(saved);
 
   Particles p;

@@ -1,8 +1,8 @@
 // Shared set-up for the verification tests: real plugins from the build tree.
 #pragma once
-#include <frmdem/config.hpp>
-#include <frmdem/registry.hpp>
-#include <frmdem/simulation.hpp>
+#include <frmdem/config/yaml.hpp>
+#include <frmdem/run/registry.hpp>
+#include <frmdem/kernel/simulation.hpp>
 
 #include <fmt/format.h>
 

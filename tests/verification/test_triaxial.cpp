@@ -3,7 +3,7 @@
 // isotropic compression of a simple cubic packing.
 #include "test_support.hpp"
 
-#include <frmdem/measure.hpp>
+#include <frmdem/measure/measure.hpp>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>

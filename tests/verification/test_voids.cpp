@@ -1,8 +1,8 @@
-// Void fields (core/src/voids.cpp) on arrangements with known answers: one
+// Void fields (core/src/io/voids.cpp) on arrangements with known answers: one
 // sphere in a box, simple cubic and FCC packings of touching spheres; and a
 // run with `output.voids` whose .vdb is read back with OpenVDB.
 #include "../cli_support.hpp"
-#include <frmdem/voids.hpp>
+#include <frmdem/io/voids.hpp>
 
 #include <gtest/gtest.h>
 #include <openvdb/io/File.h>

@@ -4,9 +4,9 @@
 // run through the driver with the outputs on.
 #include "test_support.hpp"
 
-#include <frmdem/fields.hpp>
-#include <frmdem/io.hpp>
-#include <frmdem/run.hpp>
+#include <frmdem/measure/fields.hpp>
+#include <frmdem/io/vtk.hpp>
+#include <frmdem/run/run.hpp>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>

@@ -112,22 +112,21 @@ class CylinderWall : public Boundary {
   double friction() const override { return friction_; }
 
   // Restart: the geometry and the reactions of the last force pass (what the next advance reads).
-  YAML::Node save() const override {
-    YAML::Node n;
-    n["radius"] = radius_;
-    n["radial_velocity"] = radial_speed_;
-    n["force"] = std::vector<double>{force_.x(), force_.y(), force_.z()};
-    n["radial_force"] = radial_force_;
-    n["contacts"] = contacts_;
-    return n;
+  SavedState save() const override {
+    SavedState s;
+    s.set("radius", radius_);
+    s.set("radial_velocity", radial_speed_);
+    s.set("force", force_);
+    s.set("radial_force", radial_force_);
+    s.set("contacts", std::uint64_t(contacts_));
+    return s;
   }
-  void load(const YAML::Node& n) override {
-    radius_ = n["radius"].as<double>();
-    radial_speed_ = n["radial_velocity"].as<double>();
-    const auto f = n["force"].as<std::vector<double>>();
-    force_ = Vec3(f.at(0), f.at(1), f.at(2));
-    radial_force_ = n["radial_force"].as<double>();
-    contacts_ = n["contacts"].as<std::size_t>();
+  void load(const SavedState& s) override {
+    radius_ = s.number("radius");
+    radial_speed_ = s.number("radial_velocity");
+    force_ = s.vec3("force");
+    radial_force_ = s.number("radial_force");
+    contacts_ = static_cast<std::size_t>(s.integer("contacts"));
   }
 
   void mesh(SurfaceMesh& out) const override {

@@ -1,6 +1,6 @@
 // The servo both servo-controlled boundaries share.
 #pragma once
-#include <frmdem/config.hpp>
+#include <frmdem/config/params.hpp>
 #include <frmdem/plugin/boundary.hpp>
 
 #include <algorithm>

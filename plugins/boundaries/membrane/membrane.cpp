@@ -317,49 +317,48 @@ class Membrane final : public Boundary {
     for (const auto& t : tri_) out.triangles.push_back({base + t[0], base + t[1], base + t[2]});
   }
 
-  YAML::Node save() const override {
-    YAML::Node n;
+  SavedState save() const override {
+    SavedState s;
     auto flat = [](const std::vector<Vec3>& v) {
       std::vector<double> f;
       f.reserve(3 * v.size());
       for (const auto& a : v) f.insert(f.end(), {a.x(), a.y(), a.z()});
       return f;
     };
-    n["mode"] = mode_;
-    n["positions"] = flat(x_);
-    n["velocities"] = flat(v_);
-    n["reference"] = flat(x_ref_);
-    n["contact_forces"] = flat(fc_);
-    n["fractions"] = frac_;
-    n["pressure"] = std::vector<double>{p_applied_, p_from_, p_target_, ramp_, ramp_t_};
+    s.set("mode", mode_);
+    s.set("positions", flat(x_));
+    s.set("velocities", flat(v_));
+    s.set("reference", flat(x_ref_));
+    s.set("contact_forces", flat(fc_));
+    s.set("fractions", frac_);
+    s.set("pressure", std::vector<double>{p_applied_, p_from_, p_target_, ramp_, ramp_t_});
     // The reactions of the last force pass, which the next advance reads.
-    n["contact_stiffness"] = kc_;
-    n["force"] = std::vector<double>{force_.x(), force_.y(), force_.z()};
-    n["radial_force"] = radial_force_;
-    n["contacts"] = contacts_;
-    return n;
+    s.set("contact_stiffness", kc_);
+    s.set("force", force_);
+    s.set("radial_force", radial_force_);
+    s.set("contacts", std::uint64_t(contacts_));
+    return s;
   }
 
-  void load(const YAML::Node& n) override {
-    auto unflat = [this](const YAML::Node& y, std::vector<Vec3>& v) {
-      const auto f = y.as<std::vector<double>>();
+  void load(const SavedState& s) override {
+    auto unflat = [this](const std::vector<double>& f, std::vector<Vec3>& v) {
       if (f.size() != 3 * x_.size()) throw std::runtime_error("membrane: saved mesh has a different node count");
       for (std::size_t a = 0; a < v.size(); ++a) v[a] = Vec3(f[3 * a], f[3 * a + 1], f[3 * a + 2]);
     };
-    mode_ = n["mode"].as<std::string>();
-    unflat(n["positions"], x_);
-    unflat(n["velocities"], v_);
-    unflat(n["reference"], x_ref_);
-    unflat(n["contact_forces"], fc_);
-    frac_ = n["fractions"].as<std::vector<double>>();
-    const auto pr = n["pressure"].as<std::vector<double>>();
+    mode_ = s.text("mode");
+    unflat(s.numbers("positions"), x_);
+    unflat(s.numbers("velocities"), v_);
+    unflat(s.numbers("reference"), x_ref_);
+    unflat(s.numbers("contact_forces"), fc_);
+    frac_ = s.numbers("fractions");
+    const auto& pr = s.numbers("pressure");
+    if (pr.size() != 5) throw std::runtime_error("membrane: saved pressure record is not 5 numbers");
     p_applied_ = pr[0], p_from_ = pr[1], p_target_ = pr[2], ramp_ = pr[3], ramp_t_ = pr[4];
-    kc_ = n["contact_stiffness"].as<std::vector<double>>();
+    kc_ = s.numbers("contact_stiffness");
     if (kc_.size() != x_.size()) throw std::runtime_error("membrane: saved contact stiffness has a different node count");
-    const auto f = n["force"].as<std::vector<double>>();
-    force_ = Vec3(f.at(0), f.at(1), f.at(2));
-    radial_force_ = n["radial_force"].as<double>();
-    contacts_ = n["contacts"].as<std::size_t>();
+    force_ = s.vec3("force");
+    radial_force_ = s.number("radial_force");
+    contacts_ = static_cast<std::size_t>(s.integer("contacts"));
     zb_ = x_.front().z();
     zt_ = x_.back().z();
     build_reference();

@@ -132,33 +132,29 @@ class Platen final : public Boundary {
   }
 
   // Restart: position, motion and the reactions of the last force pass (what the next advance reads).
-  YAML::Node save() const override {
-    YAML::Node n;
-    n["point"] = std::vector<double>{point_.x(), point_.y(), point_.z()};
-    n["start"] = std::vector<double>{start_.x(), start_.y(), start_.z()};
-    n["velocity"] = velocity_n_;
-    n["mode"] = mode_;
-    n["speed"] = speed_;
-    n["force"] = std::vector<double>{force_.x(), force_.y(), force_.z()};
-    n["contacts"] = contacts_;
-    n["stiffness"] = stiffness_;
-    n["servo_memory"] = servo_.memory();
-    return n;
+  SavedState save() const override {
+    SavedState s;
+    s.set("point", point_);
+    s.set("start", start_);
+    s.set("velocity", velocity_n_);
+    s.set("mode", mode_);
+    s.set("speed", speed_);
+    s.set("force", force_);
+    s.set("contacts", std::uint64_t(contacts_));
+    s.set("stiffness", stiffness_);
+    s.set("servo_memory", servo_.memory());
+    return s;
   }
-  void load(const YAML::Node& n) override {
-    auto vec = [&n](const char* key) {
-      const auto v = n[key].as<std::vector<double>>();
-      return Vec3(v.at(0), v.at(1), v.at(2));
-    };
-    point_ = vec("point");
-    start_ = vec("start");
-    velocity_n_ = n["velocity"].as<double>();
-    mode_ = n["mode"].as<std::string>();
-    speed_ = n["speed"].as<double>();
-    force_ = vec("force");
-    contacts_ = n["contacts"].as<std::size_t>();
-    stiffness_ = n["stiffness"].as<double>();
-    servo_.set_memory(n["servo_memory"].as<double>());
+  void load(const SavedState& s) override {
+    point_ = s.vec3("point");
+    start_ = s.vec3("start");
+    velocity_n_ = s.number("velocity");
+    mode_ = s.text("mode");
+    speed_ = s.number("speed");
+    force_ = s.vec3("force");
+    contacts_ = static_cast<std::size_t>(s.integer("contacts"));
+    stiffness_ = s.number("stiffness");
+    servo_.set_memory(s.number("servo_memory"));
   }
 
  private:

@@ -40,18 +40,18 @@ class ServoCylinder final : public boundaries::CylinderWall {
     return s;
   }
 
-  YAML::Node save() const override {
-    YAML::Node n = CylinderWall::save();
-    n["mode"] = mode_;
-    n["stiffness"] = stiffness_;
-    n["servo_memory"] = servo_.memory();
-    return n;
+  SavedState save() const override {
+    SavedState s = CylinderWall::save();
+    s.set("mode", mode_);
+    s.set("stiffness", stiffness_);
+    s.set("servo_memory", servo_.memory());
+    return s;
   }
-  void load(const YAML::Node& n) override {
-    CylinderWall::load(n);
-    mode_ = n["mode"].as<std::string>();
-    stiffness_ = n["stiffness"].as<double>();
-    servo_.set_memory(n["servo_memory"].as<double>());
+  void load(const SavedState& s) override {
+    CylinderWall::load(s);
+    mode_ = s.text("mode");
+    stiffness_ = s.number("stiffness");
+    servo_.set_memory(s.number("servo_memory"));
   }
 
  private:

@@ -16,11 +16,11 @@
 // Fixed particles are boundary pieces, not grains: they neither set d_lim
 // nor are ever selected.
 #pragma once
-#include <frmdem/config.hpp>
-#include <frmdem/particles.hpp>
+#include <frmdem/config/params.hpp>
+#include <frmdem/kernel/particles.hpp>
 #include <frmdem/plugin/criterion.hpp>
-#include <frmdem/random.hpp>
-#include <frmdem/types.hpp>
+#include <frmdem/kernel/random.hpp>
+#include <frmdem/kernel/types.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -33,12 +33,7 @@
 
 namespace frmdem::criteria {
 
-inline config::ParamSpec bounded(config::ParamSpec s, std::optional<double> lo,
-                                 std::optional<double> hi = std::nullopt) {
-  s.min = lo;
-  s.max = hi;
-  return s;
-}
+using config::bounded;
 
 // The parameters of the shared model, so every criterion spells them alike.
 // The characteristic value s_0 is the plugin's own (its name and meaning
@@ -107,15 +102,15 @@ class WeibullStrength {
   double modulus() const { return m_; }
   double d_lim() const { return d_lim_; }
   // The limit taken at the first assignment, for a restart.
-  YAML::Node save() const {
-    YAML::Node n;
-    n["d_lim"] = d_lim_;
-    n["d_lim_fixed"] = d_lim_fixed_;
-    return n;
+  SavedState save() const {
+    SavedState s;
+    s.set("d_lim", d_lim_);
+    s.set("d_lim_fixed", d_lim_fixed_);
+    return s;
   }
-  void load(const YAML::Node& n) {
-    d_lim_ = n["d_lim"].as<double>();
-    d_lim_fixed_ = n["d_lim_fixed"].as<bool>();
+  void load(const SavedState& s) {
+    d_lim_ = s.number("d_lim");
+    d_lim_fixed_ = s.flag("d_lim_fixed");
   }
 
  private:
@@ -149,8 +144,8 @@ class StressCriterion : public Criterion {
   void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) override {
     weibull_.assign(p, which, seed);
   }
-  YAML::Node save() const override { return weibull_.save(); }
-  void load(const YAML::Node& n) override { weibull_.load(n); }
+  SavedState save() const override { return weibull_.save(); }
+  void load(const SavedState& s) override { weibull_.load(s); }
 
   void select(const BreakageView& view, std::vector<FailingParticle>& out) override {
     const Particles& p = view.particles;

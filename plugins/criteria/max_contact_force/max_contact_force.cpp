@@ -76,8 +76,8 @@ class MaxContactForce final : public Criterion {
   void assign_strength(Particles& p, std::span<const Index> which, std::uint64_t seed) override {
     weibull_.assign(p, which, seed);
   }
-  YAML::Node save() const override { return weibull_.save(); }
-  void load(const YAML::Node& n) override { weibull_.load(n); }
+  SavedState save() const override { return weibull_.save(); }
+  void load(const SavedState& s) override { weibull_.load(s); }
 
   void select(const BreakageView& view, std::vector<FailingParticle>& out) override {
     const Particles& p = view.particles;

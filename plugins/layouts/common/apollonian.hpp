@@ -3,10 +3,10 @@
 // orientation and the rigid-body motion the daughters inherit. The layouts
 // differ only in how they scale radii and density from this one packing.
 #pragma once
-#include <frmdem/config.hpp>
+#include <frmdem/config/params.hpp>
 #include <frmdem/plugin/layout.hpp>
-#include <frmdem/random.hpp>
-#include <frmdem/types.hpp>
+#include <frmdem/kernel/random.hpp>
+#include <frmdem/kernel/types.hpp>
 
 #include <Eigen/Geometry>
 

@@ -6,7 +6,7 @@
 // equal the parent's. Until then the daughters hold only 52.4 % of them.
 //
 // This plugin only returns the daughters and relaxation(); the kernel's
-// breakage step (core/src/breakage.cpp) runs the growth after inserting the
+// breakage step (core/src/kernel/breakage.cpp) runs the growth after inserting the
 // daughters of an event, while the rest of the specimen waits:
 //   - `iterations` (I_e) local steps over the daughters and the first ring of
 //     their neighbours; the particles beyond and the walls are held;

@@ -5,9 +5,10 @@
 // batch, and hands the forces back (reactions) so the boundary can measure
 // its stress and servo itself. No call per contact crosses the plugin line.
 #pragma once
-#include <frmdem/config.hpp>
-#include <frmdem/particles.hpp>
-#include <frmdem/types.hpp>
+#include <frmdem/config/params.hpp>
+#include <frmdem/plugin/state.hpp>
+#include <frmdem/kernel/particles.hpp>
+#include <frmdem/kernel/types.hpp>
 
 #include <array>
 #include <functional>
@@ -123,8 +124,8 @@ class Boundary {
   // Surface for VTK output (empty if the boundary has none to show).
   virtual void mesh(SurfaceMesh& out) const { (void)out; }
   // Restart support: everything needed to continue exactly.
-  virtual YAML::Node save() const { return {}; }
-  virtual void load(const YAML::Node& n) { (void)n; }
+  virtual SavedState save() const { return {}; }
+  virtual void load(const SavedState& s) { (void)s; }
 };
 
 }  // namespace frmdem

@@ -1,8 +1,9 @@
 // Breakage criterion plugin API: scans all particles once per check.
 #pragma once
-#include <frmdem/config.hpp>
-#include <frmdem/particles.hpp>
-#include <frmdem/types.hpp>
+#include <frmdem/config/params.hpp>
+#include <frmdem/plugin/state.hpp>
+#include <frmdem/kernel/particles.hpp>
+#include <frmdem/kernel/types.hpp>
 
 #include <cstdint>
 #include <span>
@@ -48,8 +49,8 @@ class Criterion {
   }
   // Restart support: state fixed during the run (e.g. a comminution limit
   // taken from the first particles given a strength), to continue exactly.
-  virtual YAML::Node save() const { return {}; }
-  virtual void load(const YAML::Node& n) { (void)n; }
+  virtual SavedState save() const { return {}; }
+  virtual void load(const SavedState& s) { (void)s; }
 };
 
 }  // namespace frmdem

@@ -1,7 +1,7 @@
 // Fragment layout plugin API: answers one parent at a time.
 #pragma once
-#include <frmdem/config.hpp>
-#include <frmdem/types.hpp>
+#include <frmdem/config/params.hpp>
+#include <frmdem/kernel/types.hpp>
 
 #include <cstdint>
 #include <vector>

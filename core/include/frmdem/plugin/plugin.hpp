@@ -4,8 +4,14 @@
 //   FRMDEM_PLUGIN(my_entry)   // in the plugin's one .cpp
 //
 // where `const frmdem::PluginEntry* my_entry()` returns a static entry.
+//
+// The plugin boundary is this header and the frmdem headers it includes:
+// plugin/{boundary,criterion,layout,state}.hpp, config/{params,error}.hpp,
+// kernel/{types,particles}.hpp. kPluginApiVersion covers them: their list
+// and digest are recorded with it in plugin/api.txt, and a test fails when
+// they change until tools/plugin_api.py records the decision.
 #pragma once
-#include <frmdem/config.hpp>
+#include <frmdem/config/params.hpp>
 #include <frmdem/plugin/boundary.hpp>
 #include <frmdem/plugin/criterion.hpp>
 #include <frmdem/plugin/layout.hpp>
@@ -18,8 +24,9 @@
 namespace frmdem {
 
 // Bumped on any change of the plugin headers that breaks binary compatibility.
-inline constexpr int kPluginApiVersion = 5;  // 2: Boundary::detect_some; 3: Criterion::save/load; 4: force_floor;
-                                              // 5: Boundary::detect_by_particle
+// 2: Boundary::detect_some; 3: Criterion::save/load; 4: force_floor;
+// 5: Boundary::detect_by_particle; 6: SavedState for save/load, Params without YAML.
+inline constexpr int kPluginApiVersion = 6;
 
 enum class PluginKind { Criterion, Layout, Boundary };
 const char* to_string(PluginKind k);
