@@ -19,8 +19,24 @@ std::string default_text(const ParamSpec& s) {
   return *s.default_value;
 }
 
-// What the validator accepts, with choices and bounds, as its messages say it.
-std::string accepts(const ParamSpec& s) { return config::describe(s); }
+// The kind of value, its unit or choices, and its bounds, in few words.
+std::string accepts(const ParamSpec& s) {
+  using config::Kind;
+  const std::string unit = s.unit.empty() ? "" : " " + s.unit;
+  std::string what;
+  switch (s.kind) {
+    case Kind::Quantity: what = s.unit.empty() ? "number" : s.unit; break;
+    case Kind::Integer: what = "integer"; break;
+    case Kind::String: what = "text"; break;
+    case Kind::Bool: what = "true/false"; break;
+    case Kind::Choice: what = config::describe(s); break;
+    case Kind::QuantityList: what = "list" + (unit.empty() ? "" : " of" + unit); break;
+    case Kind::Vector3: what = "[x, y, z]" + unit; break;
+    case Kind::Node: what = "block"; break;
+  }
+  const std::string b = config::bounds_of(s);
+  return b.empty() ? what : what + ", " + b;
+}
 
 std::string sentence(std::string s) {
   if (!s.empty()) s[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(s[0])));
@@ -46,7 +62,7 @@ std::string cell(std::string s) {
 
 std::string specs_markdown(const std::vector<ParamSpec>& specs) {
   if (specs.empty()) return "";
-  std::string out = "| key | default | accepts | meaning |\n|---|---|---|---|\n";
+  std::string out = "| key | default | value | meaning |\n|---|---|---|---|\n";
   for (const auto& s : specs)
     out += fmt::format("| `{}` | {} | {} | {} |\n", s.name, cell(default_text(s)), cell(accepts(s)), cell(s.meaning));
   return out + "\n";

@@ -164,6 +164,11 @@ void check_access(const ParamSpec* spec, bool declared_extra, bool present, cons
 
 }  // namespace detail
 
+std::string bounds_of(const ParamSpec& spec) {
+  const std::string b = bounds_phrase(spec);
+  return b.empty() ? b : b.substr(2);  // without the leading ", "
+}
+
 std::string describe(const ParamSpec& spec) {
   switch (spec.kind) {
     case Kind::Quantity: return expectation(spec.unit) + bounds_phrase(spec);

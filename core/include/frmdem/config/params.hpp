@@ -54,6 +54,8 @@ std::string default_of(double si, const std::string& unit);
 
 // Human-readable form of a spec's expectation ("a pressure in Pa, e.g. \"100 kPa\"").
 std::string describe(const ParamSpec& spec);
+// Its bounds alone, in its unit ("at least 0 m", "between 0.01 and 1"; "" without).
+std::string bounds_of(const ParamSpec& spec);
 
 struct ParamsAccess;
 
