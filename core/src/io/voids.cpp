@@ -120,6 +120,85 @@ Plan plan(std::span<const Vec3> pos, std::span<const double> radius, const Regio
   return p;
 }
 
+namespace {
+
+// The distribution of the distance from the void voxels to the solid.
+void distance_stats(const openvdb::FloatGrid& pore_distance, const Options& o, Stats& s) {
+  std::vector<float> d;
+  d.reserve(s.void_voxels);
+  for (auto it = pore_distance.tree().cbeginValueOn(); it; ++it) d.push_back(*it);
+  std::sort(d.begin(), d.end());
+  double sum = 0;
+  for (float x : d) sum += x;
+  s.distance_mean = d.empty() ? 0 : sum / double(d.size());
+  s.distance_median = quantile(d, 0.5);
+  s.distance_p10 = quantile(d, 0.1);
+  s.distance_p25 = quantile(d, 0.25);
+  s.distance_p75 = quantile(d, 0.75);
+  s.distance_p90 = quantile(d, 0.9);
+  s.distance_max = d.empty() ? 0 : d.back();
+  const int bins = std::max(1, o.bins);
+  s.histogram.assign(bins, 0);
+  s.histogram_edges.resize(bins + 1);
+  for (int b = 0; b <= bins; ++b) s.histogram_edges[b] = s.distance_max * b / bins;
+  for (float x : d) {
+    const int b = s.distance_max > 0 ? static_cast<int>(x / s.distance_max * bins) : 0;
+    ++s.histogram[std::clamp(b, 0, bins - 1)];
+  }
+}
+
+// Connected void: OpenVDB's face-connected segmentation of the void mask.
+void void_components(const openvdb::BoolGrid& void_mask, const Options& o, double v3, Stats& s) {
+  std::vector<openvdb::BoolGrid::Ptr> parts;
+  if (s.void_voxels > 0) openvdb::tools::extractActiveVoxelSegmentMasks(void_mask, parts);
+  if (parts.empty()) return;
+  std::uint64_t largest = 0;
+  for (const auto& g : parts) {
+    const std::uint64_t n = g->activeVoxelCount();
+    largest = std::max<std::uint64_t>(largest, n);
+    (n >= o.min_component_voxels ? s.components : s.specks) += 1;
+  }
+  s.largest_component_volume = double(largest) * v3;
+  s.largest_component_fraction = double(largest) / double(s.void_voxels);
+}
+
+// Porosity on cells of edge `cell` from the region's lower corner: void
+// over region voxels of each cell (cells cut by the region count only
+// their part inside it).
+openvdb::FloatGrid::Ptr porosity_field(const openvdb::BoolGrid& region_mask, const openvdb::BoolGrid& void_mask,
+                                       const Plan& pl) {
+  using openvdb::Coord;
+  const double h = pl.voxel, c = pl.cell;
+  std::vector<int> cell_of[3];
+  for (int a = 0; a < 3; ++a) {
+    cell_of[a].resize(pl.dims[a]);
+    for (std::int64_t i = 0; i < pl.dims[a]; ++i) cell_of[a][i] = static_cast<int>(std::floor((i + 0.5) * h / c));
+  }
+  auto count_region = openvdb::Int32Grid::create(0), count_void = openvdb::Int32Grid::create(0);
+  {
+    auto ar = count_region->getAccessor();
+    auto av = count_void->getAccessor();
+    auto vm = void_mask.getConstAccessor();
+    for (auto it = region_mask.tree().cbeginValueOn(); it; ++it) {
+      const Coord q = it.getCoord();
+      const Coord cc(cell_of[0][q.x()], cell_of[1][q.y()], cell_of[2][q.z()]);
+      ar.setValue(cc, ar.getValue(cc) + 1);
+      if (vm.isValueOn(q)) av.setValue(cc, av.getValue(cc) + 1);
+    }
+  }
+  auto porosity = openvdb::FloatGrid::create(0.f);
+  porosity->setTransform(lattice(c, pl.origin));
+  porosity->setName("porosity");
+  porosity->setGridClass(openvdb::GRID_FOG_VOLUME);
+  auto ap = porosity->getAccessor();
+  auto av = count_void->getConstAccessor();
+  for (auto it = count_region->tree().cbeginValueOn(); it; ++it)
+    ap.setValue(it.getCoord(), float(av.getValue(it.getCoord())) / float(*it));
+  return porosity;
+}
+
+}  // namespace
+
 Fields compute(std::span<const Vec3> pos, std::span<const double> radius, const Region& region, const Options& o) {
   initialize();
   using openvdb::Coord;
@@ -207,76 +286,9 @@ Fields compute(std::span<const Vec3> pos, std::span<const double> radius, const 
   s.extended_voxels = beyond;
   s.porosity = s.region_voxels ? double(s.void_voxels) / double(s.region_voxels) : 0.0;
 
-  // Pore-distance distribution.
-  std::vector<float> d;
-  d.reserve(s.void_voxels);
-  for (auto it = f.pore_distance->tree().cbeginValueOn(); it; ++it) d.push_back(*it);
-  std::sort(d.begin(), d.end());
-  double sum = 0;
-  for (float x : d) sum += x;
-  s.distance_mean = d.empty() ? 0 : sum / double(d.size());
-  s.distance_median = quantile(d, 0.5);
-  s.distance_p10 = quantile(d, 0.1);
-  s.distance_p25 = quantile(d, 0.25);
-  s.distance_p75 = quantile(d, 0.75);
-  s.distance_p90 = quantile(d, 0.9);
-  s.distance_max = d.empty() ? 0 : d.back();
-  const int bins = std::max(1, o.bins);
-  s.histogram.assign(bins, 0);
-  s.histogram_edges.resize(bins + 1);
-  for (int b = 0; b <= bins; ++b) s.histogram_edges[b] = s.distance_max * b / bins;
-  for (float x : d) {
-    const int b = s.distance_max > 0 ? static_cast<int>(x / s.distance_max * bins) : 0;
-    ++s.histogram[std::clamp(b, 0, bins - 1)];
-  }
-  d = {};
-
-  // Connected void: OpenVDB's face-connected segmentation of the void mask.
-  std::vector<openvdb::BoolGrid::Ptr> parts;
-  if (s.void_voxels > 0) openvdb::tools::extractActiveVoxelSegmentMasks(*void_mask, parts);
-  if (!parts.empty()) {
-    std::uint64_t largest = 0;
-    for (const auto& g : parts) {
-      const std::uint64_t n = g->activeVoxelCount();
-      largest = std::max<std::uint64_t>(largest, n);
-      (n >= o.min_component_voxels ? s.components : s.specks) += 1;
-    }
-    s.largest_component_volume = double(largest) * v3;
-    s.largest_component_fraction = double(largest) / double(s.void_voxels);
-  }
-  parts.clear();
-
-  // Porosity on cells of edge `cell` from the region's lower corner: void
-  // over region voxels of each cell (cells cut by the region count only
-  // their part inside it).
-  const double c = pl.cell;
-  std::vector<int> cell_of[3];
-  for (int a = 0; a < 3; ++a) {
-    cell_of[a].resize(pl.dims[a]);
-    for (std::int64_t i = 0; i < pl.dims[a]; ++i) cell_of[a][i] = static_cast<int>(std::floor((i + 0.5) * h / c));
-  }
-  auto count_region = openvdb::Int32Grid::create(0), count_void = openvdb::Int32Grid::create(0);
-  {
-    auto ar = count_region->getAccessor();
-    auto av = count_void->getAccessor();
-    auto vm = void_mask->getConstAccessor();
-    for (auto it = region_mask->tree().cbeginValueOn(); it; ++it) {
-      const Coord q = it.getCoord();
-      const Coord cc(cell_of[0][q.x()], cell_of[1][q.y()], cell_of[2][q.z()]);
-      ar.setValue(cc, ar.getValue(cc) + 1);
-      if (vm.isValueOn(q)) av.setValue(cc, av.getValue(cc) + 1);
-    }
-  }
-  f.porosity = openvdb::FloatGrid::create(0.f);
-  f.porosity->setTransform(lattice(c, pl.origin));
-  f.porosity->setName("porosity");
-  f.porosity->setGridClass(openvdb::GRID_FOG_VOLUME);
-  {
-    auto ap = f.porosity->getAccessor();
-    auto av = count_void->getConstAccessor();
-    for (auto it = count_region->tree().cbeginValueOn(); it; ++it)
-      ap.setValue(it.getCoord(), float(av.getValue(it.getCoord())) / float(*it));
-  }
+  distance_stats(*f.pore_distance, o, s);
+  void_components(*void_mask, o, v3, s);
+  f.porosity = porosity_field(*region_mask, *void_mask, pl);
   return f;
 }
 

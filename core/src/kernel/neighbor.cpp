@@ -115,6 +115,7 @@ struct NeighborList::Scratch {
   std::vector<Index> old_to_new, id_table;
   std::vector<std::uint64_t> keys, keys_tmp;
   std::vector<Index> ord_tmp;
+  double glo[3] = {0, 0, 0};  // the lower corner of all particles
 };
 
 namespace {
@@ -213,6 +214,7 @@ void NeighborList::restore(const Particles& p, std::span<const SavedPair> pairs,
   builds_ = builds;
 }
 
+// The phases of a build, in order. Each reads what the one before left in the scratch.
 void NeighborList::build(const Particles& p) {
   if (!(skin_ >= 0)) throw std::invalid_argument("neighbor list skin must be >= 0");
   // Copies of a list share scratch through the shared_ptr; never let two lists write one.
@@ -221,9 +223,41 @@ void NeighborList::build(const Particles& p) {
   const std::size_t n = p.size();
   if (n >= std::size_t(kNoIndex) || n >= (std::size_t(1) << 31))
     throw std::length_error("too many particles for 32-bit neighbour indices");
-  const Index N = static_cast<Index>(n);
+  int nthreads = 1;
+#ifdef _OPENMP
+  if (n >= kParallelThreshold) nthreads = threads_;
+#endif
+  const int nlev = sort_into_levels(p, sc);
+  bin_into_cells(p, sc);
+  find_candidates(sc, n, nlev, nthreads);
+  const std::size_t npairs = assemble_pairs(sc, n, nthreads);
+  carry_history(p, sc, nthreads);
+  pi.swap(sc.pi);
+  pj.swap(sc.pj);
+  shear.swap(sc.shear);
+  touching.swap(sc.touching);
+  build_incidence(sc, n, npairs);
+  sort_for_locality(p, sc, nthreads);
+  pos_at_build_.assign(p.pos.begin(), p.pos.end());
+  radius_at_build_.assign(p.radius.begin(), p.radius.end());
+  id_at_build_.assign(p.id.begin(), p.id.end());
+  skin_at_build_ = skin_;
+  built_pairs_ = npairs;
+  built_particles_ = n;
+  fresh_.clear();
+  fill_to(fresh_flag_, n, std::uint8_t(0));
+  local_inc_.clear();
+  local_keys_.clear();
+  levels_ = nlev;
+  ++builds_;
+  ++version_;
+}
 
-  // --- levels: smallest radius, bounding boxes ---------------------------------
+
+// Levels by radius (factor 2 each, from the smallest), each with its
+// particles' bounding box and largest radius. Returns the number of levels.
+int NeighborList::sort_into_levels(const Particles& p, Scratch& sc) const {
+  const std::size_t n = p.size();
   double rmin = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < n; ++i) {
     const double r = p.radius[i];
@@ -251,8 +285,8 @@ void NeighborList::build(const Particles& p) {
       L.hi[d] = -std::numeric_limits<double>::infinity();
     }
   }
-  double glo[3] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
-                   std::numeric_limits<double>::infinity()};
+  double* glo = sc.glo;
+  for (int d = 0; d < 3; ++d) glo[d] = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint8_t l = compact[sc.level_of[i]];
     sc.level_of[i] = l;
@@ -268,7 +302,13 @@ void NeighborList::build(const Particles& p) {
     }
   }
 
-  // --- dense grids, counting sort of particles into level-grouped cells ------------
+  return nlev;
+}
+
+// A dense grid per level (cell 2 r_max + skin), and a counting sort of the
+// particles into level-grouped cells.
+void NeighborList::bin_into_cells(const Particles& p, Scratch& sc) const {
+  const std::size_t n = p.size();
   std::size_t slot = 0;
   for (auto& L : sc.levels) {
     L.h = (2.0 * L.rmax + skin_) * kCellPad;
@@ -321,11 +361,11 @@ void NeighborList::build(const Particles& p) {
     sc.sorted_idx[s] = static_cast<Index>(i);
   }
 
-  // --- candidate search: own level (half stencil) + every coarser level ----------------
-  int nthreads = 1;
-#ifdef _OPENMP
-  if (n >= kParallelThreshold) nthreads = threads_;
-#endif
+}
+
+// Every pair within the cutoff once: the own level's half stencil and every
+// coarser level, one list of (owner << 32 | other) per thread.
+void NeighborList::find_candidates(Scratch& sc, std::size_t n, int nlev, int nthreads) const {
   if (sc.thread_pairs.size() < std::size_t(nthreads)) sc.thread_pairs.resize(nthreads);
   const Sphere* S = sc.sorted.data();
   const Index* SI = sc.sorted_idx.data();
@@ -355,7 +395,12 @@ void NeighborList::build(const Particles& p) {
   }
   for (int t = nthreads; t < int(sc.thread_pairs.size()); ++t) sc.thread_pairs[t].clear();
 
-  // --- assemble by owner (counting sort), then sort each owner's short run by pj -------
+}
+
+// The pairs grouped by owner (counting sort), each owner's short run sorted
+// by its other particle, with a zero history. Returns the pair count.
+std::size_t NeighborList::assemble_pairs(Scratch& sc, std::size_t n, int nthreads) const {
+  const Index N = static_cast<Index>(n);
   std::size_t npairs = 0;
   for (const auto& v : sc.thread_pairs) npairs += v.size();
   if (npairs >= (std::size_t(1) << 31)) throw std::length_error("too many neighbour pairs for 32-bit incidence");
@@ -394,7 +439,14 @@ void NeighborList::build(const Particles& p) {
     }
   }
 
-  // --- history: old pairs with state -> new slots, matched by ids ----------------------
+  return npairs;
+}
+
+// The old pairs with state (a spring or a contact) into their new slots,
+// matched by particle ids.
+void NeighborList::carry_history(const Particles& p, Scratch& sc, int nthreads) const {
+  const std::size_t n = p.size();
+  const Index N = static_cast<Index>(n);
   const std::size_t nold_pairs = std::min({pi.size(), pj.size(), shear.size(), touching.size()});
   const std::size_t nold = id_at_build_.size();
   if (nold_pairs > 0 && nold > 0) {
@@ -439,12 +491,10 @@ void NeighborList::build(const Particles& p) {
       sc.touching[slot_new] = touching[k];
     }
   }
-  pi.swap(sc.pi);
-  pj.swap(sc.pj);
-  shear.swap(sc.shear);
-  touching.swap(sc.touching);
+}
 
-  // --- incident lists, ascending pair index per particle ------------------------------
+// The pairs incident to each particle, in ascending pair index.
+void NeighborList::build_incidence(Scratch& sc, std::size_t n, std::size_t npairs) {
   fill_to(inc_offset, n + 1, std::uint32_t(0));
   for (std::size_t k = 0; k < npairs; ++k) {
     ++inc_offset[pi[k] + 1];
@@ -459,9 +509,15 @@ void NeighborList::build(const Particles& p) {
     inc[sc.cursor[pj[k]]++] = e | 1u;
   }
 
-  // --- locality order: Morton order of the finest level's cells -------------------------
+}
+
+// A suggested order of the particles: Morton order of the finest level's cells.
+void NeighborList::sort_for_locality(const Particles& p, Scratch& sc, int nthreads) {
+  const std::size_t n = p.size();
+  const Index N = static_cast<Index>(n);
   order_.resize(n);
   if (n > 0) {
+    const double* glo = sc.glo;
     const double inv_h = sc.levels[0].inv_h;
     std::uint64_t cmax = 0;
     auto coord = [&](std::size_t i, int d) {
@@ -503,19 +559,6 @@ void NeighborList::build(const Particles& p) {
     }
   }
 
-  pos_at_build_.assign(p.pos.begin(), p.pos.end());
-  radius_at_build_.assign(p.radius.begin(), p.radius.end());
-  id_at_build_.assign(p.id.begin(), p.id.end());
-  skin_at_build_ = skin_;
-  built_pairs_ = npairs;
-  built_particles_ = n;
-  fresh_.clear();
-  fill_to(fresh_flag_, n, std::uint8_t(0));
-  local_inc_.clear();
-  local_keys_.clear();
-  levels_ = nlev;
-  ++builds_;
-  ++version_;
 }
 
 bool NeighborList::needs_rebuild(const Particles& p) const {

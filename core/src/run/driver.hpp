@@ -43,6 +43,7 @@ StageProgress progress_from(const nlohmann::json& j);
 
 // One stage under way.
 struct StageRun {
+  StageRun(std::size_t i, const StageSpec& s, bool from_checkpoint) : index(i), spec(s), resumed(from_checkpoint) {}
   std::size_t index;
   const StageSpec& spec;
   bool resumed;  // continues from the checkpoint

@@ -116,6 +116,14 @@ class NeighborList {
   // Scratch kept between builds to avoid reallocation.
   struct Scratch;
   std::shared_ptr<Scratch> scratch_;
+  // The phases of build(), in order.
+  int sort_into_levels(const Particles& p, Scratch& sc) const;
+  void bin_into_cells(const Particles& p, Scratch& sc) const;
+  void find_candidates(Scratch& sc, std::size_t n, int nlev, int nthreads) const;
+  std::size_t assemble_pairs(Scratch& sc, std::size_t n, int nthreads) const;
+  void carry_history(const Particles& p, Scratch& sc, int nthreads) const;
+  void build_incidence(Scratch& sc, std::size_t n, std::size_t npairs);
+  void sort_for_locality(const Particles& p, Scratch& sc, int nthreads);
 };
 
 // All pairs with |x_i - x_j| < r_i + r_j + skin by brute force (tests).
