@@ -68,6 +68,9 @@ endforeach()
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME PluginApi.HeadersAreThoseRecordedWithTheVersion
          COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/plugin_api.py)
+# An installed tree works on its own (plugins and tools found beside the binary).
+add_test(NAME Install.TheInstalledFrmdemFindsItsPluginsAndTools
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 # docs/reference.md is what `frmdem schema --markdown` prints.
 add_test(NAME Docs.ReferenceMatchesTheCode
          COMMAND sh -c "'$<TARGET_FILE:frmdem-cli>' schema --markdown | diff -u '${PROJECT_SOURCE_DIR}/docs/reference.md' -")

@@ -5,7 +5,9 @@ changed since kPluginApiVersion was last set.
   tools/plugin_api.py            check (exit 1 with what to do when it fails)
   tools/plugin_api.py --update   record the present headers and digest
 
-The headers are those frmdem/plugin/plugin.hpp includes, directly or not.
+The headers are those frmdem/plugin/plugin.hpp includes, directly or not,
+and those the shipped plugins include themselves (kernel/random.hpp: a
+strength drawn by a plugin follows the core's streams).
 Their digest is over their code with comments and blank space taken out, so
 a comment changes nothing. It is recorded with the API version in
 core/include/frmdem/plugin/api.txt: a change to these headers fails the check
@@ -25,6 +27,9 @@ ENTRY = "frmdem/plugin/plugin.hpp"
 
 def boundary_headers():
     seen, todo = set(), [ENTRY]
+    for src in (ROOT / "plugins").rglob("*"):
+        if src.suffix in (".cpp", ".hpp"):
+            todo += re.findall(r'^\s*#\s*include\s*<(frmdem/[^>]+)>', src.read_text(), flags=re.M)
     while todo:
         h = todo.pop()
         if h in seen:

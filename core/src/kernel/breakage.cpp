@@ -21,7 +21,6 @@ namespace frmdem {
 
 namespace {
 
-constexpr double kFourThirdsPi = 4.0 / 3.0 * std::numbers::pi;
 
 double kinetic(const Particles& p, Index i) {
   const double m = p.mass[i], r = p.radius[i];
@@ -72,7 +71,7 @@ void Simulation::accumulate_needs(std::uint32_t needs) {
         const Vec3 l = -(p.radius[i] - b.contacts.overlap[k]) * b.contacts.normal[k];
         stress_[i] -= l * b.contacts.force[k].transpose();
       }
-    for (std::size_t i = 0; i < n; ++i) stress_[i] /= kFourThirdsPi * std::pow(p.radius[i], 3);
+    for (std::size_t i = 0; i < n; ++i) stress_[i] /= sphere_volume(p.radius[i]);
   } else {
     stress_.clear();
   }
@@ -188,7 +187,7 @@ std::size_t Simulation::break_particles(std::span<const FailingParticle> which) 
     rec.generation = particles.generation[i];
     rec.value = fp.value;
     rec.threshold = fp.threshold;
-    rec.volume_before = kFourThirdsPi * std::pow(particles.radius[i], 3);
+    rec.volume_before = sphere_volume(particles.radius[i]);
     rec.mass_before = particles.mass[i];
     rec.kinetic_before = kinetic(particles, i);
 
@@ -278,7 +277,7 @@ std::size_t Simulation::break_particles(std::span<const FailingParticle> which) 
     rec.max_overlap_after = last_overlap_;
     for (const Index k : movers) rec.kinetic_after += kinetic(particles, k);
     for (const Index k : didx) {
-      rec.volume_after += kFourThirdsPi * std::pow(particles.radius[k], 3);
+      rec.volume_after += sphere_volume(particles.radius[k]);
       rec.mass_after += particles.mass[k];
     }
     totals_.events += 1;
@@ -652,7 +651,7 @@ void Simulation::remove_engulfed() {
     rec.value = ratio;
     rec.threshold = 1;
     rec.removed = true;
-    rec.volume_before = kFourThirdsPi * std::pow(particles.radius[i], 3);
+    rec.volume_before = sphere_volume(particles.radius[i]);
     rec.mass_before = particles.mass[i];
     const Index one[1] = {i};
     local_energy(one, rec.kinetic_before, rec.elastic_before);

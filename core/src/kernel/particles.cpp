@@ -80,7 +80,7 @@ void Particles::replace(Index i, const ParticleInit& p) {
 
 void Particles::update_mass(Index i) {
   const double r = radius[i];
-  const double m = 4.0 / 3.0 * std::numbers::pi * r * r * r * density[i];
+  const double m = sphere_volume(r) * density[i];
   mass[i] = m;
   const bool fixed = flags[i] & kFlagFixed;
   inv_mass[i] = fixed ? 0.0 : 1.0 / m;

@@ -65,7 +65,7 @@ StressInvariants invariants(const Mat3& s) {
 
 double solid_volume(const Particles& p) {
   double v = 0;
-  for (double r : p.radius) v += 4.0 / 3.0 * M_PI * r * r * r;
+  for (double r : p.radius) v += sphere_volume(r);
   return v;
 }
 

@@ -87,7 +87,7 @@ void RunFolder::events(const Simulation& sim, const std::string& stage) {
 void RunFolder::set_breakage_reference(const Simulation& sim) {
   solid0_ = mass0_ = 0;
   for (std::size_t i = 0; i < sim.particles.size(); ++i) {
-    solid0_ += 4.0 / 3.0 * M_PI * std::pow(sim.particles.radius[i], 3);
+    solid0_ += sphere_volume(sim.particles.radius[i]);
     mass0_ += sim.particles.mass[i];
   }
 }

@@ -104,12 +104,14 @@ const Specs& particles() {
 }
 
 const Specs& generate() {
+  static const GenerateSpec g{};
   static const Specs s = {
       bounded(integer("count", std::nullopt, "number of spheres"), 1),
       node("grading", true, "grading curve: `sizes` (sieve sizes) and `passing` (percent passing by mass)"),
       node("region", true, "where to place them: shape cylinder (center, radius, z_min, z_max) or box (lo, hi)"),
-      bounded(integer("attempts", "200", "placement tries per sphere before giving up"), 1),
-      bounded(quantity("scale", "", "1", "place at this fraction of the drawn diameters (then `grow` in a stage)"),
+      bounded(integer("attempts", integer_text(g.attempts), "placement tries per sphere before giving up"), 1),
+      bounded(quantity("scale", "", default_of(g.scale, ""),
+                       "place at this fraction of the drawn diameters (then `grow` in a stage)"),
               0.05, 1),
   };
   return s;
@@ -263,9 +265,12 @@ const Specs& output() {
 }
 
 const Specs& section() {
+  static const SectionSettings d{};
   static const Specs s = {
-      bounded(quantity("spacing", "m", "0", "distance between grid samples (0: the mean particle diameter)"), 0),
-      bounded(quantity("width", "m", "0",
+      bounded(quantity("spacing", "m", default_of(d.spacing, ""),
+                       "distance between grid samples (0: the mean particle diameter)"),
+              0),
+      bounded(quantity("width", "m", default_of(d.width, ""),
                        "coarse-graining width: support radius of the linear-hat weight (0: twice the mean particle "
                        "diameter)"),
               0),

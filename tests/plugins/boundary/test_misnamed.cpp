@@ -19,12 +19,8 @@ class Nothing final : public Boundary {
 };
 
 PluginInfo misnamed_info() {
-  PluginInfo info;
-  info.name = "test_other_name";
-  info.kind = PluginKind::Boundary;
-  info.version = "1";
-  info.summary = "declares a name its library is not named after (loader test)";
-  return info;
+  return PluginInfo{"test_other_name", PluginKind::Boundary, "1",
+                    "declares a name its library is not named after (loader test)", {}, {}};
 }
 
 }  // namespace

@@ -9,10 +9,15 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <numbers>
 #include <unordered_map>
 #include <vector>
 
 namespace frmdem {
+
+// The volume of a sphere, the one formula of frmdem (masses, volume balances,
+// stresses per volume all agree to the bit).
+inline double sphere_volume(double r) { return 4.0 / 3.0 * std::numbers::pi * r * r * r; }
 
 enum ParticleFlags : std::uint32_t {
   kFlagNone = 0,

@@ -7,7 +7,8 @@
 //
 // The plugin boundary is this header and the frmdem headers it includes:
 // plugin/{boundary,criterion,layout,state}.hpp, config/{params,error}.hpp,
-// kernel/{types,particles}.hpp. kPluginApiVersion covers them: their list
+// kernel/{types,particles}.hpp, and kernel/random.hpp, which plugins use to
+// draw from the core's streams. kPluginApiVersion covers them: their list
 // and digest are recorded with it in plugin/api.txt, and a test fails when
 // they change until tools/plugin_api.py records the decision.
 #pragma once
