@@ -41,11 +41,18 @@ if(FRMDEM_NATIVE)
   add_compile_options(-march=native)
 endif()
 
+# Before plugins/: each plugin folder builds and registers its own test.
+if(FRMDEM_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  include(cmake/FrmdemTest.cmake)
+endif()
+
 add_subdirectory(core)
 add_subdirectory(plugins)
 add_subdirectory(apps/frmdem)
 
 if(FRMDEM_BUILD_TESTS)
-  enable_testing()
   add_subdirectory(tests)
 endif()

@@ -1,5 +1,6 @@
 # frmdem_add_plugin(<kind> <name> SOURCES ...): builds frmdem-<kind>-<name>.so
-# into the plugin folder next to the executable's lib dir.
+# into the plugin folder next to the executable's lib dir (listed in the
+# global property FRMDEM_PLUGIN_TARGETS), or into OUTPUT_DIR.
 function(frmdem_add_plugin kind name)
   cmake_parse_arguments(P "" "OUTPUT_DIR" "SOURCES" ${ARGN})
   set(target frmdem-${kind}-${name})
@@ -12,5 +13,6 @@ function(frmdem_add_plugin kind name)
   else()
     set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${FRMDEM_PLUGIN_DIR})
     install(TARGETS ${target} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/frmdem/plugins)
+    set_property(GLOBAL APPEND PROPERTY FRMDEM_PLUGIN_TARGETS ${target})
   endif()
 endfunction()

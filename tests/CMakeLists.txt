@@ -1,5 +1,6 @@
-find_package(GTest REQUIRED)
-include(GoogleTest)
+# GoogleTest, frmdem_test_support and frmdem_discover_tests: cmake/FrmdemTest.cmake.
+# Each plugin's own test is built from its folder (plugins/CMakeLists.txt);
+# here are the kernel, I/O and run tests, and what every plugin of a kind must do.
 include(${PROJECT_SOURCE_DIR}/cmake/FrmdemPlugin.cmake)
 
 # Plugins that exist only for the loader tests, in their own folder so they
@@ -19,28 +20,17 @@ endforeach()
 file(GLOB test_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp
                                       ${CMAKE_CURRENT_SOURCE_DIR}/verification/*.cpp)
 add_executable(frmdem_tests ${test_srcs})
-target_link_libraries(frmdem_tests PRIVATE frmdem::frmdem GTest::gtest GTest::gtest_main
+target_link_libraries(frmdem_tests PRIVATE frmdem_test_support GTest::gtest_main
                       nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX
                       VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOXMLParser
                       OpenVDB::openvdb)  # test_voids reads the grids and the .vdb back
 # Tests of the kernel's private pieces (the batched pair law) include them.
 target_include_directories(frmdem_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
-target_compile_definitions(frmdem_tests PRIVATE
-  FRMDEM_TEST_PLUGIN_DIR="${FRMDEM_TEST_PLUGIN_DIR}"
-  FRMDEM_PLUGIN_DIR="${FRMDEM_PLUGIN_DIR}"
-  FRMDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  FRMDEM_BINARY_DIR="${CMAKE_BINARY_DIR}")
+target_compile_definitions(frmdem_tests PRIVATE FRMDEM_TEST_PLUGIN_DIR="${FRMDEM_TEST_PLUGIN_DIR}")
 if(test_plugin_targets)
   add_dependencies(frmdem_tests ${test_plugin_targets})
 endif()
-# Tests that assert a time ratio run alone: under ctest -j2 the test in the
-# other slot takes memory bandwidth, and the larger case of a scaling test
-# pays more for it (NeighborScaling measured 6.6x for 4x the particles that
-# way, 3.6x alone).
-set(FRMDEM_TIMED_TESTS "NeighborScaling.*:Breakage.EventCostDoesNotGrowWithSpecimenSize:Campaign.RunsTheMatrixComparesAndResumes:MembraneBoundary.BinnedDetectEqualsBruteForceOn3000Spheres")
-gtest_discover_tests(frmdem_tests TEST_FILTER "-${FRMDEM_TIMED_TESTS}" DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
-gtest_discover_tests(frmdem_tests TEST_FILTER "${FRMDEM_TIMED_TESTS}" DISCOVERY_TIMEOUT 60
-                     PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+frmdem_discover_tests(frmdem_tests)
 # The CLI tests run the app, the physics tests load the real plugins.
 add_dependencies(frmdem_tests frmdem-cli)
 # OpenVDB's template statics (tree type names, grid registry) must be the
@@ -48,6 +38,20 @@ add_dependencies(frmdem_tests frmdem-cli)
 # openvdb::initialize() crashes.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/verification/test_voids.cpp
                             PROPERTIES COMPILE_OPTIONS "-fvisibility=default")
+
+# What every plugin of a kind must do, over the plugins the registry finds.
+# Its tests are listed per plugin when it is built, so it needs the plugins
+# (and their tests) built first, and is linked again when the set of plugins
+# changes (plugin-targets.txt).
+file(GLOB kind_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/kinds/*.cpp)
+add_executable(frmdem_kind_tests ${kind_srcs})
+target_link_libraries(frmdem_kind_tests PRIVATE frmdem_test_support GTest::gtest_main)
+get_property(plugin_targets GLOBAL PROPERTY FRMDEM_PLUGIN_TARGETS)
+get_property(plugin_test_targets GLOBAL PROPERTY FRMDEM_PLUGIN_TEST_TARGETS)
+add_dependencies(frmdem_kind_tests ${plugin_targets} ${plugin_test_targets})
+get_property(plugin_list GLOBAL PROPERTY FRMDEM_PLUGIN_LIST_FILE)
+set_property(TARGET frmdem_kind_tests APPEND PROPERTY LINK_DEPENDS ${plugin_list})
+frmdem_discover_tests(frmdem_kind_tests)
 
 # Every example validates (keys, units, plugins, data files) without running:
 # a key renamed in the code fails here, not in a user's hands.

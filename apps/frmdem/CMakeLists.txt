@@ -4,7 +4,7 @@ set_target_properties(frmdem-cli PROPERTIES OUTPUT_NAME frmdem)
 target_link_libraries(frmdem-cli PRIVATE frmdem::frmdem CLI11::CLI11 fmt::fmt OpenMP::OpenMP_CXX)
 target_compile_definitions(frmdem-cli PRIVATE FRMDEM_VERSION="${PROJECT_VERSION}")
 # Every plugin is built with the app, so `frmdem plugins` finds them next to it.
-get_property(_plugin_targets DIRECTORY ${PROJECT_SOURCE_DIR}/plugins PROPERTY BUILDSYSTEM_TARGETS)
+get_property(_plugin_targets GLOBAL PROPERTY FRMDEM_PLUGIN_TARGETS)
 if(_plugin_targets)
   add_dependencies(frmdem-cli ${_plugin_targets})
 endif()

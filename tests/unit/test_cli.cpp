@@ -1,7 +1,9 @@
 // The command line end to end: bad input is refused with file:line:column and
 // writes nothing; a run writes its folder; a later run starts from its packing.
 #include "../cli_support.hpp"
+#include "frmdem_test/support.hpp"
 
+#include <frmdem/config/suggest.hpp>
 #include <frmdem/config/yaml.hpp>
 #include <frmdem/io/packing.hpp>
 #include <fmt/format.h>
@@ -86,6 +88,16 @@ struct BadInput {
   const char* expected;  // the message, after "small.yaml:"
 };
 
+// b.expected with "{boundaries}" replaced by the boundary plugins the registry
+// finds, listed as the app lists them: a new boundary must not break it.
+std::string expected_message(const BadInput& b) {
+  std::string e = b.expected;
+  const std::string key = "{boundaries}";
+  if (const auto k = e.find(key); k != std::string::npos)
+    e.replace(k, key.size(), frmdem::config::join(frmdem::test::registry().names(frmdem::PluginKind::Boundary)));
+  return e;
+}
+
 class CliBadInput : public ::testing::TestWithParam<BadInput> {};
 
 TEST_P(CliBadInput, CheckAndRunNameFileLineColumnAndWriteNothing) {
@@ -98,7 +110,7 @@ TEST_P(CliBadInput, CheckAndRunNameFileLineColumnAndWriteNothing) {
   write(d / "small.yaml", text);
   const auto c = run_cli("check small.yaml", d);
   EXPECT_EQ(c.code, 2) << c.out;
-  EXPECT_NE(c.out.find(std::string("error: small.yaml:") + b.expected), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("error: small.yaml:" + expected_message(b)), std::string::npos) << c.out;
   const auto r = run_cli("run small.yaml --quiet", d);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_FALSE(fs::exists(d / "runs")) << "a refused run must not create its folder";
@@ -118,7 +130,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"missing_value", "    stop: {time: 20 ms}\n", "\n",
                  "17:5: missing required key 'stop' in protocol[0]"},
         BadInput{"unknown_plugin", "type: cylinder", "type: cylindre",
-                 "15:24: unknown boundary plugin 'cylindre'; available: cylinder, membrane, platen, servo_cylinder"},
+                 "15:24: unknown boundary plugin 'cylindre'; available: {boundaries}"},
         BadInput{"yaml_syntax", "  density: 2790 kg/m^3\n", "  density: [2790 kg/m^3\n",
                  "5:16: YAML syntax error"}),
     [](const auto& info) { return std::string(info.param.name); });

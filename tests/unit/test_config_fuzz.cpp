@@ -4,7 +4,7 @@
 // hang, or another exception type. FRMDEM_FUZZ_MUTANTS sets the count per
 // file (default 150; the `stress` ctest runs 4000).
 #include "../cli_support.hpp"
-#include "../verification/test_support.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <frmdem/run/campaign.hpp>
 #include <frmdem/run/run.hpp>

@@ -1,7 +1,7 @@
 // The kernel's breakage pipeline: local force and neighbour updates against
 // full recomputation and brute force, volume and mass bookkeeping, the
 // expansion relaxation against the overlap layout, thread independence.
-#include "test_support.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <frmdem/io/checkpoint.hpp>
 #include <frmdem/kernel/random.hpp>

@@ -3,7 +3,7 @@
 // pass, with a record of its volume, mass and energy; originals and fragments
 // short of their centre stay; the overlap guard does not stop on the ones
 // about to go. Hand-placed spheres, so every number is known.
-#include "test_support.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <gtest/gtest.h>
 

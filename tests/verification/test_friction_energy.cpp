@@ -1,6 +1,6 @@
 // Sliding to rolling on a frictional plane, energy conservation of elastic
 // spheres in a box, and bit-identical determinism across runs and threads.
-#include "test_support.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <frmdem/kernel/random.hpp>
 

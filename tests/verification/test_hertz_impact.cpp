@@ -1,6 +1,6 @@
 // Normal impacts against Hertz theory (Chung & Ooi 2011, tests 1 and 2) and
 // the restitution the damping is set for.
-#include "test_support.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <gtest/gtest.h>
 

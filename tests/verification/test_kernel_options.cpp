@@ -1,6 +1,6 @@
 // Optional physics (rolling resistance, local damping), the time step
 // following the smallest radius, and particles added/removed mid-run.
-#include "test_support.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 // The triaxial protocol through the run driver: servo accuracy, strain
 // bookkeeping, Love-Weber stress against the boundaries, and an analytic
 // isotropic compression of a simple cubic packing.
-#include "test_support.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <frmdem/measure/measure.hpp>
 

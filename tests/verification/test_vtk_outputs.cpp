@@ -2,7 +2,7 @@
 // VTK's readers, checked against hand calculation (Hertz forces of known
 // overlaps, exact coarse-graining of rigid and linear fields), and one tiny
 // run through the driver with the outputs on.
-#include "test_support.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <frmdem/measure/fields.hpp>
 #include <frmdem/io/vtk.hpp>

@@ -1,7 +1,9 @@
 // The flexible membrane: thin-cylinder theory for the membrane alone, the
 // enclosed volume of the polygonal mesh, contacts against hand calculation and
-// a brute-force search, and a small packing confined through it.
-#include "test_support.hpp"
+// a brute-force search, a small packing confined through it, and
+// detect_some against detect once it has deformed.
+#include "frmdem_test/detect_some.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <gtest/gtest.h>
 
@@ -322,5 +324,70 @@ TEST(MembraneBoundary, PackingConfinedAt100kPaCarriesThePressureRadially) {
   EXPECT_NEAR(top.stress / p0, 1.0, 0.02);  // the servo still hunts by ~1 %
   EXPECT_NEAR(m.get("pressure"), p0, 1e-9);
   EXPECT_LT(m.get("volume"), kPi * rho_max * rho_max * z_max);  // pressed onto the packing
+  }
+}
+
+// The membrane after a few hundred kernel steps confining a packing: the
+// facets have moved off their initial cylinder and the nodes are moving.
+// Checked on the kernel's own particles and on a random cloud of 0.2-1.2 mm
+// spheres strewn across the deformed surface (edge and corner contacts too).
+TEST(DetectSome, MembraneDeformedUnderPressure) {
+  using test::check_detect_some, test::Rng, test::uniform;
+  const double rn = 0.0006;
+  Rng rng(404);
+  KernelSettings ks;
+  ks.gravity = Vec3::Zero();
+  ks.material.local_damping = 0.7;
+  ks.material.friction = 0.3;
+  Simulation sim(ks);
+  const auto [rho_max, z_max] = test::fcc_membrane_fill(sim, rn, [&] { return rn * uniform(rng, 0.9, 1.0); });
+  sim.add_boundary("bottom", test::make_boundary("platen", "{friction: 0.3}"));
+  sim.add_boundary("top", test::make_boundary("platen", fmt::format("{{point: [0, 0, {}], normal: [0, 0, -1], "
+                                                                     "friction: 0.3, area_from: membrane}}",
+                                                                     z_max)));
+  sim.add_boundary("membrane", test::make_boundary("membrane", fmt::format("{{radius: {}, ends: free, segments: 32, "
+                                                                           "rings: 12, stiffness: 100, "
+                                                                           "height_between: \"bottom, top\"}}",
+                                                                           rho_max + 1e-6)));
+  sim.init();
+  sim.boundary(1).control(test::controls("platen", "{mode: servo, stress: 100 kPa, gain: 2e-6, max_velocity: 0.05}"));
+  sim.boundary(2).control(test::controls("membrane", "{mode: pressure, pressure: 100 kPa, ramp: 1 ms}"));
+  for (int s = 0; s < 600; ++s) sim.step();
+  Boundary& m = sim.boundary(2);
+  const BoundaryState st = m.state();
+  // Deformed: the node rings are no longer one circle, and the mesh is moving.
+  ASSERT_GT(st.get("max_radius") - st.get("min_radius"), 2e-6) << "the membrane has not deformed";
+  ASSERT_GT(st.contacts, 20u);
+  std::printf("membrane after 600 steps: node radii %.4f-%.4f mm, pressure %.0f Pa\n", 1e3 * st.get("min_radius"),
+              1e3 * st.get("max_radius"), st.get("pressure"));
+
+  SurfaceMesh mesh;
+  m.mesh(mesh);
+  // On a random triangle, from inside, overlapping by 0.1-0.3 r.
+  auto on_membrane = [&](double r, Rng& g) {
+    const auto& t = mesh.triangles[std::uniform_int_distribution<std::size_t>(0, mesh.triangles.size() - 1)(g)];
+    const Vec3 &p0 = mesh.points[t[0]], &p1 = mesh.points[t[1]], &p2 = mesh.points[t[2]];
+    const double w1 = uniform(g, 0.2, 0.4), w2 = uniform(g, 0.2, 0.4);
+    const Vec3 q = p0 + w1 * (p1 - p0) + w2 * (p2 - p0);
+    const Vec3 n_out = (p1 - p0).cross(p2 - p0).normalized();
+    return Vec3(q - uniform(g, 0.7, 0.9) * r * n_out);
+  };
+
+  {
+    SCOPED_TRACE("the kernel's particles");
+    std::printf("membrane, the kernel's particles:\n");
+    check_detect_some(m, sim.particles, on_membrane, rng, true);
+  }
+  {
+    SCOPED_TRACE("random cloud across the deformed surface");
+    const double R = st.get("radius"), zb = sim.boundary(0).geometry("z"), zt = sim.boundary(1).geometry("z");
+    Particles p;
+    for (int k = 0; k < 500; ++k) {
+      const double r = uniform(rng, 0.2e-3, 1.2e-3);
+      const double rho = (R + 0.3e-3 - 0.6 * r) * std::sqrt(uniform(rng, 0, 1)), th = uniform(rng, 0, 2 * kPi);
+      p.add(sphere(Vec3(rho * std::cos(th), rho * std::sin(th), uniform(rng, zb - 0.5e-3, zt + 0.5e-3)), r));
+    }
+    std::printf("membrane, random cloud:\n");
+    check_detect_some(m, p, on_membrane, rng, true);
   }
 }

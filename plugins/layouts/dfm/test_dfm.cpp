@@ -1,6 +1,6 @@
-// The dfm layout: 14-ball Apollonian direct filling method. The checks shared
-// with the other layouts (overlap, mass_scaled, expansion) are in test_layouts.cpp.
-#include "test_support.hpp"
+// The dfm layout: 14-ball Apollonian direct filling method. What every
+// layout must do is checked in tests/kinds/test_layouts.cpp.
+#include "frmdem_test/support.hpp"
 
 #include <frmdem/plugin/plugin.hpp>
 #include <frmdem/kernel/random.hpp>
@@ -46,6 +46,13 @@ TEST(Dfm, InfoAndDefaults) {
   EXPECT_EQ(info.params[0].name, "orientation");
   EXPECT_EQ(info.params[0].default_value.value_or(""), "random");
   EXPECT_THROW(make_dfm("{orientation: sideways}"), config::ConfigError);
+}
+
+TEST(Dfm, AsksForNoRelaxation) {
+  const Relaxation r = make_dfm("{}")->relaxation();
+  EXPECT_EQ(r.iterations, 0);
+  EXPECT_EQ(r.velocity_limit, 0);
+  EXPECT_EQ(r.dt_factor, 1.0);
 }
 
 void check_geometry(const std::vector<Daughter>& d, double R) {

@@ -1,7 +1,7 @@
 // The max_contact_force criterion: Weibull strengths (Eq. 8), their size
 // effect and seeding, selection against F' = sigma_lim pi R^2 sin^2(theta_0),
 // and sigma_lim_0 from sigma_n_0 (Eq. 9) or from kappa / f(chi, nu) (Eqs. 3, 7).
-#include "test_support.hpp"
+#include "frmdem_test/support.hpp"
 
 #include <frmdem/kernel/random.hpp>
 

@@ -1,4 +1,5 @@
-// Shared set-up for the verification tests: real plugins from the build tree.
+// Shared set-up for the tests (tests/ and each plugin folder's test_<name>.cpp):
+// the real plugins from the build tree's plugin folder.
 #pragma once
 #include <frmdem/config/yaml.hpp>
 #include <frmdem/run/registry.hpp>
