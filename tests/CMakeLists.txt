@@ -76,6 +76,14 @@ add_test(NAME PluginApi.HeadersAreThoseRecordedWithTheVersion
 add_test(NAME Docs.ReferenceMatchesTheCode
          COMMAND sh -c "'$<TARGET_FILE:frmdem-cli>' schema --markdown | diff -u '${PROJECT_SOURCE_DIR}/docs/reference.md' -")
 
+# A new criterion plugin from its folder alone: written, built through the
+# globs, tested, listed and run, then removed. While it runs the source tree
+# and this build hold one more plugin, so it runs alone.
+add_test(NAME Plugins.NewCriterionFromItsFolderAlone
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/acceptance/new_criterion_plugin.sh
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+set_tests_properties(Plugins.NewCriterionFromItsFolderAlone PROPERTIES RUN_SERIAL TRUE TIMEOUT 1800)
+
 # Long versions of the stability tests (docs/stability.md), outside the
 # default suite: cmake -DFRMDEM_STRESS_TESTS=ON, then ctest -L stress.
 if(FRMDEM_STRESS_TESTS)
