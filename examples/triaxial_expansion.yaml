@@ -9,9 +9,9 @@
 # tools/calibrate_theta0.py on the unbreakable run triaxial_nobreak_1MPa.yaml
 # puts 38 % of the grains (Table 4's broken originals at 1 MPa) at their
 # strength there; with breakage far fewer originals break (docs/validation.md,
-# "Paper scale with breakage"). Fragments pressed past their centre into a
+# "Paper scale with breakage, 1 MPa"). Fragments pressed past their centre into a
 # grain are removed as fines (breakage.engulfed, docs/user-guide.md).
-# About 15 minutes on one core of this machine; run outside the test suite.
+# About 35 minutes on one core (docs/validation.md); run outside the test suite.
 # Run: frmdem run examples/triaxial_expansion.yaml
 name: triaxial_expansion
 seed: 7

@@ -2,7 +2,7 @@
 # "unbroken" reference): a 20 mm x 40 mm specimen of 2929 spheres of 1-3 mm,
 # Table 2's material, e = 0.63 after generation, sigma_3 = 100 kPa (change the
 # three `stress` values for 50 kPa ... 2 MPa), sheared to 30 % axial strain at
-# inertial number 1e-3. About two minutes on 2 cores.
+# inertial number 1e-3. About 30 s on 2 cores.
 # Swap `type: servo_cylinder` for `type: membrane` to use a flexible membrane.
 # Run: frmdem run examples/triaxial_nobreak.yaml
 name: triaxial_nobreak

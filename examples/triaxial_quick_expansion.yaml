@@ -4,7 +4,7 @@
 # strain at inertial number 1e-3, grains breaking by the maximum contact force
 # criterion into expansion-method fragments (volume and mass conserved).
 # Swap `type: expansion` for `type: dfm` to see the 47.6 % volume loss.
-# The README's default run: about 3.5 minutes on 2 cores. To stay quick it
+# The README's default run: about 45 s on 2 cores. To stay quick it
 # breaks only grains of 1 mm and more (d_lim: 1 mm; Table 2's 0.25 d_min
 # lets fragments reach 37 um and the time step fall 9x, docs/validation.md)
 # and lets daughters settle 0.1 ms before they may break again.

@@ -72,6 +72,10 @@ endforeach()
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME PluginApi.HeadersAreThoseRecordedWithTheVersion
          COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/plugin_api.py)
+# No source file over 700 lines, no function over 150 (but the marked ones),
+# no room including one above it, the docs within their size.
+add_test(NAME House.SizesRoomsAndDocsWithinTheirLimits
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/house_check.py ${PROJECT_SOURCE_DIR})
 # An installed tree works on its own (plugins and tools found beside the binary).
 add_test(NAME Install.TheInstalledFrmdemFindsItsPluginsAndTools
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
