@@ -11,7 +11,7 @@
 # strength there; with breakage far fewer originals break (docs/validation.md,
 # "Paper scale with breakage, 1 MPa"). Fragments pressed past their centre into a
 # grain are removed as fines (breakage.engulfed, docs/user-guide.md).
-# About 35 minutes on one core (docs/validation.md); run outside the test suite.
+# About 9 minutes on one core (docs/validation.md); run outside the test suite.
 # Run: frmdem run examples/triaxial_dfm.yaml
 name: triaxial_dfm
 seed: 7
