@@ -13,6 +13,8 @@
 #include <map>
 #include <numbers>
 #include <random>
+#include <set>
+#include <string>
 #include <tuple>
 #include <vector>
 
@@ -477,4 +479,89 @@ TEST(NeighborScaling, SizeRatio12CostsAboutAsMuchPerParticleAsMonodisperse) {
 }
 
 }  // namespace
+
+namespace {
+// The list's completeness invariant, by brute force: a pair absent from the
+// list is at least r + r' + skin apart at the two particles' references, and
+// no particle has moved (plus grown) past half the skin from its reference.
+void expect_complete(const NeighborList& nl, const Particles& p, const std::string& when) {
+  const std::size_t n = p.size();
+  std::set<std::pair<Index, Index>> listed;
+  for (std::size_t k = 0; k < nl.size(); ++k) listed.insert(std::minmax(nl.pi[k], nl.pj[k]));
+  EXPECT_EQ(listed.size(), nl.size()) << when << ": a pair listed twice";
+  std::size_t missing = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double moved = (p.pos[i] - nl.reference_position(i)).norm() +
+                         std::max(0.0, p.radius[i] - nl.reference_radius(i));
+    EXPECT_LE(moved, 0.5 * nl.skin()) << when << ": particle " << i << " past its skin";
+    for (std::size_t j = i + 1; j < n; ++j) {
+      const double cut = nl.reference_radius(i) + nl.reference_radius(j) + nl.skin();
+      const double d = (nl.reference_position(i) - nl.reference_position(j)).norm();
+      if (d < cut && !listed.count({Index(i), Index(j)})) ++missing;
+    }
+  }
+  EXPECT_EQ(missing, 0u) << when;
+}
+}  // namespace
+
+// A few particles that jump (fast fragments) are re-referenced alone: after
+// each refresh the list holds every pair the invariant needs, over many
+// rounds of jumps of up to three skins, across levels of a size ratio of 8.
+TEST(NeighborRefresh, JumpsReReferencedAloneKeepTheListComplete) {
+  std::mt19937_64 rng(21);
+  Particles p;
+  const double box = add_random_particles(p, 700, 8.0, 0.45, rng);
+  const double skin = 0.4 * kR0;
+  NeighborList nl(skin);
+  nl.build(p);
+  expect_complete(nl, p, "after the build");
+  std::uniform_int_distribution<std::size_t> pick(0, p.size() - 1);
+  std::normal_distribution<double> g(0, 1.0);
+  std::vector<Index> moved;
+  std::size_t refreshed = 0, added_pairs = 0;
+  for (int round = 0; round < 120 && !nl.local_overflow(); ++round) {
+    for (int k = 0; k < 6; ++k) {
+      const std::size_t i = pick(rng);
+      Vec3 d(g(rng), g(rng), g(rng));
+      p.pos[i] += (3.0 * skin * std::min(1.0, std::abs(g(rng)))) * d.normalized();
+      p.pos[i] = p.pos[i].cwiseMax(Vec3::Zero()).cwiseMin(Vec3::Constant(box));
+    }
+    ASSERT_FALSE(nl.stale(p));
+    const std::size_t before = nl.size();
+    nl.past_skin(p, moved);
+    ASSERT_TRUE(std::is_sorted(moved.begin(), moved.end()));
+    nl.refresh(p, moved);
+    refreshed += moved.size();
+    added_pairs += nl.size() - before;
+    EXPECT_EQ(nl.past_skin(p, moved), 0u) << "round " << round;
+    expect_complete(nl, p, "round " + std::to_string(round));
+    if (HasFailure()) break;
+  }
+  EXPECT_EQ(nl.builds(), 1u);
+  EXPECT_GT(refreshed, 300u) << "the refresh was exercised";
+  EXPECT_GT(added_pairs, 50u) << "jumps brought new neighbours";
+  std::printf("[ measured ] %zu particles re-referenced in 120 rounds, %zu pairs added, no build\n", refreshed,
+              added_pairs);
+}
+
+// The threaded search for particles past their skin gives the serial list.
+TEST(NeighborRefresh, TwoThreadsFindTheSameParticlesPastTheirSkin) {
+  std::mt19937_64 rng(9);
+  Particles p;
+  add_random_particles(p, 24000, 10.0, 0.5, rng);
+  const double skin = 0.4 * kR0;
+  NeighborList one(skin), two(skin);
+  two.set_threads(2);
+  one.build(p);
+  two.build(p);
+  const std::vector<Index> jumpers = {0, 5, 11999, 12000, 12001, 17777, 23999};
+  for (const Index i : jumpers) p.pos[i] += 0.51 * skin * Vec3::UnitX();
+  p.pos[300] += 0.49 * skin * Vec3::UnitX();  // within its skin
+  std::vector<Index> a, b;
+  EXPECT_EQ(one.past_skin(p, a), jumpers.size());
+  EXPECT_EQ(two.past_skin(p, b), jumpers.size());
+  EXPECT_EQ(a, jumpers);
+  EXPECT_EQ(b, jumpers);
+}
+
 }  // namespace frmdem

@@ -638,3 +638,76 @@ TEST(Breakage, BurstOf200EventsInOneStepStaysBoundedWithEveryLayout) {
                 lay.c_str(), n0, daughters, before, after, injected, peak, end, lost, vmax, born_overlap, left_overlap);
   }
 }
+
+namespace {
+// Steps a breaking lattice whose new daughters leave at 50 m/s in random
+// directions (the fastest fragments of the paper-scale runs move at 15-43
+// m/s), checking after every step that the list is complete: every pair
+// absent from it is r + r' + skin apart at the references, and no particle
+// is past its skin. Returns the run's neighbour counts.
+NeighborCounts run_fast_fragments(double refresh_share, int steps, bool check, std::size_t& events,
+                                  std::size_t& checked) {
+  KernelSettings ks;
+  ks.refresh_share = refresh_share;
+  Simulation sim(ks);
+  fill(sim, 6, 5);
+  sim.set_breakage(setup("dfm", "{}", kWeak));
+  sim.set_local_damping(0.3);
+  sim.init();
+  CounterRng rng(5, 2);
+  events = 0;
+  checked = 0;
+  for (int s = 0; s < steps; ++s) {
+    sim.step();
+    for (const auto& r : sim.breakage_events()) {
+      if (r.removed) continue;
+      ++events;
+      for (int q = 0; q < r.daughters; ++q) {
+        const Index k = sim.particles.index_of(r.first_daughter + Id(q));
+        if (k == kNoIndex) continue;
+        const Vec3 dir(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+        sim.particles.vel[k] = 50.0 * dir.normalized();
+      }
+    }
+    if (!check) continue;
+    const Particles& p = sim.particles;
+    const NeighborList& nl = sim.neighbors;
+    std::set<std::pair<Id, Id>> listed;
+    for (std::size_t k = 0; k < nl.size(); ++k) listed.insert(std::minmax(p.id[nl.pi[k]], p.id[nl.pj[k]]));
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const double moved = (p.pos[i] - nl.reference_position(i)).norm() +
+                           std::max(0.0, p.radius[i] - nl.reference_radius(i));
+      EXPECT_LE(moved, 0.5 * nl.skin() * (1 + 1e-12)) << "step " << s << ": particle " << p.id[i] << " past its skin";
+      for (std::size_t j = i + 1; j < p.size(); ++j) {
+        const double cut = nl.reference_radius(i) + nl.reference_radius(j) + nl.skin();
+        if ((nl.reference_position(i) - nl.reference_position(j)).squaredNorm() < cut * cut) {
+          EXPECT_TRUE(listed.count(std::minmax(p.id[i], p.id[j])))
+              << "step " << s << ": pair " << p.id[i] << "-" << p.id[j] << " missing";
+        }
+      }
+    }
+    ++checked;
+    if (::testing::Test::HasFailure()) break;
+  }
+  return sim.neighbor_counts();
+}
+}  // namespace
+
+// The neighbour list follows the particles that move: fast fragments are
+// re-referenced alone, the list stays complete at every step, and the whole
+// list is built far less often than when every skin crossing builds it.
+TEST(Breakage, NeighbourListCompleteAtEveryStepWithFragmentsAt50MetresPerSecond) {
+  std::size_t events = 0, checked = 0, events0 = 0, checked0 = 0;
+  const NeighborCounts c = run_fast_fragments(KernelSettings{}.refresh_share, 1500, true, events, checked);
+  const NeighborCounts c0 = run_fast_fragments(0.0, 1500, false, events0, checked0);
+  EXPECT_EQ(checked, 1500u);
+  EXPECT_GE(events, 10u) << "grains broke, fragments flew";
+  EXPECT_GE(c.refreshes, 50u);
+  const auto builds = c.moved + c.overflow + c.scheduled, builds0 = c0.moved + c0.overflow + c0.scheduled;
+  EXPECT_LT(3 * builds, builds0) << "refreshing the fast ones avoids most builds";
+  std::printf("[ measured ] %zu events, 1500 steps checked: builds for motion %llu (past skin %llu, overflow %llu, "
+              "scheduled %llu), refreshes %llu of %llu particles; without refresh %llu builds (%zu events)\n",
+              events, (unsigned long long)builds, (unsigned long long)c.moved, (unsigned long long)c.overflow,
+              (unsigned long long)c.scheduled, (unsigned long long)c.refreshes, (unsigned long long)c.refreshed,
+              (unsigned long long)builds0, events0);
+}

@@ -3,6 +3,7 @@
 // same files and numbers as the run never stopped; periodic checkpoints do
 // not change a run; a changed run file, a missing and a corrupt checkpoint
 // are refused with errors naming what is wrong.
+#include <frmdem/kernel/simulation.hpp>
 #include "../cli_support.hpp"
 
 #include <gtest/gtest.h>
@@ -117,7 +118,7 @@ TEST(Restart, ResumedRunEqualsTheRunNeverStopped) {
   ASSERT_NE(at, std::string::npos) << state;
   const std::uint64_t ck_step = std::stoull(state.substr(at + 6));
   EXPECT_GE(ck_step, stop);
-  EXPECT_LT(ck_step, stop + 100);
+  EXPECT_LE(ck_step, stop + frmdem::KernelSettings{}.max_build_interval);  // a build at least that often
   EXPECT_NE(state.find("resumable: true"), std::string::npos) << state;
   const double pairs_before =
       nlohmann::json::parse(slurp(d.path / "cut" / "checkpoint" / "run.json"))["loop"]["timing"]["pairs"];

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <fmt/format.h>
 #include <omp.h>
 #include <stdexcept>
@@ -137,13 +138,36 @@ void Simulation::permute_for_locality() {
 void Simulation::ensure_neighbors() {
   if (settings_.skin <= 0 && !particles.empty()) settings_.skin = 0.2 * particles.min_radius();
   if (neighbors.skin() != settings_.skin) neighbors.set_skin(settings_.skin);
-  if (!dirty_ && !neighbors.needs_rebuild(particles)) return;
+  NeighborCounts& nc = neighbor_counts_;
+  const bool due = settings_.max_build_interval > 0 && built_at_step_ != UINT64_MAX &&
+                   step_ >= built_at_step_ + static_cast<std::uint64_t>(settings_.max_build_interval);
+  if (due) {
+    ++nc.scheduled;
+  } else if (!dirty_ && !neighbors.stale(particles)) {
+    const std::size_t moved = neighbors.past_skin(particles, past_skin_);
+    if (moved == 0) return;
+    // A few fast particles (new fragments) re-referenced alone; the bulk's
+    // crossing, or too many local updates, builds the list again. Each costs
+    // about its neighbours' count: a few dozen are cheap in any scene.
+    const double limit = settings_.refresh_share * static_cast<double>(particles.size()) + 16;
+    if (settings_.refresh_share > 0 && static_cast<double>(moved) <= limit && !neighbors.local_overflow()) {
+      neighbors.refresh(particles, past_skin_);
+      fit_pair_arrays();
+      ++nc.refreshes;
+      nc.refreshed += moved;
+      return;
+    }
+    ++(neighbors.local_overflow() ? nc.overflow : nc.moved);
+  } else {
+    ++(neighbors.builds() > 0 && !neighbors.stale(particles) && neighbors.local_overflow() ? nc.overflow : nc.changed);
+  }
   neighbors.build(particles);
   built_at_step_ = step_;
   if (settings_.sort_every > 0 && ++rebuilds_since_sort_ >= static_cast<std::uint64_t>(settings_.sort_every)) {
     rebuilds_since_sort_ = 0;
     permute_for_locality();
     neighbors.build(particles);  // indices changed; history follows the ids
+    ++nc.sorted;
   }
   dirty_ = false;
 }

@@ -99,6 +99,7 @@ void RunDriver::attach_outputs() {
       last_gsd_ = last.at("gsd").get<std::uint64_t>();
       last_voids_ = last.at("voids").get<std::uint64_t>();
       times_ = times_from(loop_->at("timing"));
+      if (loop_->contains("neighbor_counts")) neighbor_counts_ = neighbor_counts_from(loop_->at("neighbor_counts"));
       wall_before_ = loop_->at("wall_seconds").get<double>();
       particle_steps_ = loop_->at("particle_steps").get<double>();
       stages_ = loop_->at("stages");
@@ -112,6 +113,7 @@ void RunDriver::attach_outputs() {
     sim_->record_pair_forces(true);  // the Love-Weber stress of every row needs them
     probe_.set_reference(*sim_);
   }
+  sim_->set_neighbor_counts(neighbor_counts_);
   sim_->set_phase_times(times_.kernel);  // init()'s force pass came before the wall clock starts
 }
 

@@ -123,6 +123,7 @@ class RunDriver {
   std::uint64_t last_row_ = UINT64_MAX, last_frame_ = UINT64_MAX, last_gsd_ = UINT64_MAX, last_voids_ = UINT64_MAX;
 
   RunTimes times_;
+  NeighborCounts neighbor_counts_;  // restored from a checkpoint
   Clock::time_point wall0_ = Clock::now();
   double wall_before_ = 0, particle_steps_ = 0;
   nlohmann::json stages_ = nlohmann::json::array();

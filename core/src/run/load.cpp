@@ -78,6 +78,8 @@ void kernel(const Context& c, const Params& top) {
   const Params nb = sub(c, top, "neighbor", sections::neighbor(), "neighbor");
   spec.kernel.skin = nb.quantity("skin");
   spec.kernel.sort_every = static_cast<int>(nb.integer("sort_every"));
+  spec.kernel.refresh_share = nb.quantity("refresh_share");
+  spec.kernel.max_build_interval = static_cast<int>(nb.integer("max_build_interval"));
   spec.kernel.threads = spec.threads;
   YAML::Node& res = c.resolved;
   res["name"] = spec.name;

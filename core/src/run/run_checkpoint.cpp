@@ -256,6 +256,31 @@ RunTimes times_from(const nlohmann::json& j) {
 }
 
 namespace {
+template <class C, class F>
+void each_count(C& c, F&& f) {
+  f("moved", c.moved);
+  f("changed", c.changed);
+  f("overflow", c.overflow);
+  f("scheduled", c.scheduled);
+  f("sorted", c.sorted);
+  f("refreshes", c.refreshes);
+  f("refreshed", c.refreshed);
+}
+}  // namespace
+
+nlohmann::json neighbor_counts_json(const NeighborCounts& c) {
+  nlohmann::json j = nlohmann::json::object();
+  each_count(c, [&](const char* k, std::uint64_t v) { j[k] = v; });
+  return j;
+}
+
+NeighborCounts neighbor_counts_from(const nlohmann::json& j) {
+  NeighborCounts c;
+  each_count(c, [&](const char* k, std::uint64_t& v) { v = j.at(k).get<std::uint64_t>(); });
+  return c;
+}
+
+namespace {
 
 // The fields of a specimen row, by name, for the checkpoint.
 template <class Row, class F>

@@ -51,6 +51,9 @@ struct RunTimes {
 };
 nlohmann::json times_json(const RunTimes& t);
 RunTimes times_from(const nlohmann::json& j);
+// The neighbour list's build causes and refreshes (summary.json, run.json).
+nlohmann::json neighbor_counts_json(const NeighborCounts& c);
+NeighborCounts neighbor_counts_from(const nlohmann::json& j);
 
 // A specimen row as bit patterns (a row may hold NaN or inf), by name.
 nlohmann::json row_json(const SpecimenRow& r);

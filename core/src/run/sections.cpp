@@ -83,6 +83,14 @@ const Specs& neighbor() {
       bounded(integer("sort_every", integer_text(k.sort_every),
                       "re-sort particles for memory locality every this many rebuilds (0: never)"),
               0),
+      bounded(quantity("refresh_share", "", default_of(k.refresh_share, ""),
+                       "up to this share of the particles past their skin is re-referenced alone, without a "
+                       "build (0: always build)"),
+              0, 1),
+      bounded(integer("max_build_interval", integer_text(k.max_build_interval),
+                      "a full build at least every this many steps; checkpoints wait for one (0: only when "
+                      "needed)"),
+              0),
   };
   return s;
 }

@@ -243,8 +243,11 @@ bool RunDriver::stopped_or_checkpointed(StageRun& s) {
     out_->log(fmt::format("checkpoint written to {}", (dir_ / "checkpoint").string()), true);
     return true;
   }
-  if (stop_signal_ && ++stop_waited_ >= 100) {
-    // No rebuild came: make one (the run then differs in rounding from one never stopped).
+  // The kernel builds at least every max_build_interval steps; without that
+  // bound, or past it, make a build (the run then differs in rounding from
+  // one never stopped).
+  const int wait = std::max(100, sim_->settings().max_build_interval + 1);
+  if (stop_signal_ && ++stop_waited_ >= static_cast<std::uint64_t>(wait)) {
     sim_->request_rebuild();
   }
   return false;
@@ -372,6 +375,7 @@ void RunDriver::save_checkpoint(const StageRun& s, const std::string& why, bool 
       {"particle_steps", particle_steps_},
       {"wall_seconds", wall_before_ + std::chrono::duration<double>(t_write - wall0_).count()},
       {"timing", times_json(t)},
+      {"neighbor_counts", neighbor_counts_json(sim_->neighbor_counts())},
   };
   write_checkpoint(dir_, *sim_, why, resumable, {{"loop", loop}, {"folder", out_->save()}}, config_text_);
   const double took = std::chrono::duration<double>(Clock::now() - t_write).count();

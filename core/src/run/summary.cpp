@@ -124,6 +124,7 @@ nlohmann::json run_summary(const SummaryInputs& in) {
       {"contacts", sim.pair_contacts()},
       {"wall_contacts", sim.wall_contact_count()},
       {"neighbor_builds", sim.neighbors.builds()},
+      {"neighbor_counts", neighbor_counts_json(sim.neighbor_counts())},
       {"wall_seconds", in.wall},
       {"particle_steps_per_second", in.wall > 0 ? in.particle_steps / in.wall : 0.0},
       {"stages", in.stages},

@@ -38,6 +38,18 @@ class NeighborList {
   // True if a particle moved more than skin/2 since the last build, the
   // particle count changed, or a radius grew past what the skin covers.
   bool needs_rebuild(const Particles& p) const;
+  // The list is not of these particles any more (count or ids changed since
+  // the build and its local updates) or the skin changed: only a build helps.
+  bool stale(const Particles& p) const;
+  // The particles whose motion plus radius growth since their reference
+  // passed skin/2 (beyond_skin), ascending, into `out`; returns their count.
+  // Threaded as needs_rebuild, on the integrator's halves.
+  std::size_t past_skin(const Particles& p, std::vector<Index>& out) const;
+  // Re-references the particles `which` (ascending, from past_skin) at their
+  // present position and radius and appends their missing pairs, as
+  // insert_local does: the list stays complete without a build when a few
+  // fast particles, not the bulk, have moved.
+  void refresh(const Particles& p, std::span<const Index> which);
 
   std::size_t size() const { return pi.size(); }
 
@@ -69,11 +81,19 @@ class NeighborList {
     const double growth = std::max(0.0, p.radius[i] - radius_at_build_[i]);
     return !((p.pos[i] - pos_at_build_[i]).norm() + growth <= 0.5 * skin_);
   }
+  // Particle i's reference (position and radius the skin test measures
+  // from): pairs absent from the list are at least r + r' + skin apart there.
+  const Vec3& reference_position(Index i) const { return pos_at_build_[i]; }
+  double reference_radius(Index i) const { return radius_at_build_[i]; }
   // Pair indices incident to particle i, built and local.
   void pairs_of(Index i, std::vector<std::uint32_t>& out) const;
   std::size_t built_pairs() const { return built_pairs_; }
-  // So many local pairs that a full build is the cheaper way on.
-  bool local_overflow() const { return size() - built_pairs_ > std::max<std::size_t>(4096, built_pairs_ / 4); }
+  // So many local pairs, or re-referenced particles (each query scans them),
+  // that a full build is the cheaper way on.
+  bool local_overflow() const {
+    return size() - built_pairs_ > std::max<std::size_t>(4096, built_pairs_ / 4) ||
+           fresh_.size() > std::max<std::size_t>(1024, built_particles_ / 32);
+  }
 
   // Pair arrays (structure of arrays).
   std::vector<Index> pi, pj;   // pi is the owner; both valid indices into the particles

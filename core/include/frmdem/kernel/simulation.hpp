@@ -37,10 +37,29 @@ struct KernelSettings {
   // tens of microseconds, far more on a busy machine.
   std::size_t parallel_min_pairs = 4096;
   int sort_every = 50;     // re-sort particles for locality every this many rebuilds (0: never)
+  // When no more than this share of the particles has moved past its skin,
+  // only those are re-referenced (NeighborList::refresh) and the list is not
+  // built again (0: every skin crossing builds the whole list).
+  double refresh_share = 1.0 / 64;
+  // A build at least this often (steps; 0: only when needed): a checkpoint
+  // waits for a build (checkpointable), so it comes within this many steps.
+  int max_build_interval = 1000;
   // Particles outside this box stop the run with a diagnosis (default: unbounded).
   Vec3 domain_lo = Vec3::Constant(-1e300), domain_hi = Vec3::Constant(1e300);
   // A contact overlapping more than this fraction of the smaller radius stops the run.
   double max_overlap = 0.5;
+};
+
+// Why the neighbour list was built, and how often a refresh of the particles
+// past their skin did instead (logs, summary.json, benchmarks).
+struct NeighborCounts {
+  std::uint64_t moved = 0;      // builds: more particles past their skin than refresh_share
+  std::uint64_t changed = 0;    // builds: particles added or removed, the first build, a skin change
+  std::uint64_t overflow = 0;   // builds: too many pairs added locally since the last build
+  std::uint64_t scheduled = 0;  // builds: max_build_interval steps since the last
+  std::uint64_t sorted = 0;     // builds after a re-sort for locality
+  std::uint64_t refreshes = 0;  // steps that re-referenced the particles past their skin instead
+  std::uint64_t refreshed = 0;  // particles so re-referenced, summed
 };
 
 // What went wrong when the state stopped making sense.
@@ -239,6 +258,8 @@ class Simulation {
   // Where step() spent its time; restored on resume so that it covers the run.
   const PhaseTimes& phase_times() const { return phase_; }
   void set_phase_times(const PhaseTimes& t) { phase_ = t; }
+  const NeighborCounts& neighbor_counts() const { return neighbor_counts_; }
+  void set_neighbor_counts(const NeighborCounts& c) { neighbor_counts_ = c; }
 
   // Temporarily changes the particle friction (generation at reduced friction).
   void set_friction(double mu);
@@ -289,6 +310,8 @@ class Simulation {
   KernelSettings settings_;
   ContactConstants law_;
   PhaseTimes phase_;
+  NeighborCounts neighbor_counts_;
+  std::vector<Index> past_skin_;  // scratch of ensure_neighbors
   std::vector<BoundarySlot> boundaries_;
   double time_ = 0, dt_ = 0, dt_radius_ = -1, dt_particles_ = 0;
   std::uint64_t step_ = 0;
