@@ -219,8 +219,10 @@ void Simulation::pair_forces() {
     // Reused from step to step: no allocation in the pass.
     std::vector<std::size_t>& deep = split_.deep;
     std::vector<double>& fn_max = split_.fn_max;
-    deep.assign(nr + 1, 0);
-    fn_max.assign(nr + 1, 0.0);
+    // One slot per range, then one per thread for the pairs added since the build.
+    deep.assign(2 * nr, 0);
+    fn_max.assign(2 * nr, 0.0);
+    const std::size_t built = neighbors.built_pairs();
 #pragma omp parallel num_threads(nr)
     {
       const int tid = omp_get_thread_num(), nt = omp_get_num_threads();
@@ -256,22 +258,28 @@ void Simulation::pair_forces() {
         deep[r] = dr;
         fn_max[r] = fr;
       }
+      // Pairs added since the build (breakage, refreshed particles) are in no
+      // incidence list: each thread evaluates its share into the buffers, and
+      // they are added last, in order (below).
+      const std::size_t nl = np - built;
+      std::size_t dl = 0;
+      double fl = 0;
+      law(built + nl * tid / nt, built + nl * (tid + 1) / nt,
+          [&](std::size_t k, Index i, Index j, const ContactResult& res, double dist, double ft) {
+            touching[k] = 1;
+            if (count_deep) dl += dist < std::max(st.r[i], st.r[j]);
+            fl = std::max(fl, res.fn);
+            if (mags) {
+              fnv[k] = res.fn;
+              ftv[k] = ft;
+            }
+            pf[k] = res.force;
+            pti[k] = res.torque_i;
+            ptj[k] = res.torque_j;
+          });
+      deep[nr + tid] = dl;
+      fn_max[nr + tid] = fl;
     }
-    // Pairs added by breakage since the build are in no incidence list; they
-    // are evaluated here and added last, in order (below).
-    const std::size_t built = neighbors.built_pairs();
-    law(built, np, [&](std::size_t k, Index i, Index j, const ContactResult& res, double dist, double ft) {
-      touching[k] = 1;
-      if (count_deep) deep[nr] += dist < std::max(st.r[i], st.r[j]);
-      fn_max[nr] = std::max(fn_max[nr], res.fn);
-      if (mags) {
-        fnv[k] = res.fn;
-        ftv[k] = ft;
-      }
-      pf[k] = res.force;
-      pti[k] = res.torque_i;
-      ptj[k] = res.torque_j;
-    });
     const std::uint32_t* off = neighbors.inc_offset.data();
     const std::uint32_t* inc = neighbors.inc.data();
     const Index* gl = split_.gather.data();
@@ -312,7 +320,7 @@ void Simulation::pair_forces() {
     }
     std::size_t d = 0;
     double fm = 0;
-    for (int r = 0; r <= nr; ++r) {
+    for (int r = 0; r < 2 * nr; ++r) {
       d += deep[r];
       fm = std::max(fm, fn_max[r]);
     }
@@ -333,9 +341,19 @@ void Simulation::prepare_split(int ranges) {
   const Index* pj = neighbors.pj.data();
   split_.lo.assign(ranges + 1, built);
   split_.lo[0] = 0;
+  // Equal work, not equal pairs: a touching pair (the history carried into
+  // this build says which) costs about kTouchCost pairs apart. Touching
+  // pairs crowd where the specimen is densest (fragments at a platen), and
+  // equal pair counts left a thread waiting for the other.
+  constexpr std::size_t kTouchCost = 3;
+  const std::uint8_t* touch = neighbors.touching.data();
+  std::size_t total = 0;
+  for (std::size_t k = 0; k < built; ++k) total += 1 + kTouchCost * touch[k];
+  std::size_t k = 0, acc = 0;
   for (int r = 1; r < ranges; ++r) {
-    std::size_t k = std::max(split_.lo[r - 1], built * r / ranges);
-    while (k > split_.lo[r - 1] && k < built && pi[k] == pi[k - 1]) ++k;
+    const std::size_t target = total * r / ranges;
+    while (k < built && acc < target) acc += 1 + kTouchCost * touch[k++];
+    while (k > split_.lo[r - 1] && k < built && pi[k] == pi[k - 1]) acc += 1 + kTouchCost * touch[k++];
     split_.lo[r] = k;
   }
   split_.gathered.assign(n, 0);
@@ -398,8 +416,10 @@ void Simulation::wall_forces() {
   };
   for (auto& b : boundaries_) {
     WallContacts& wc = b.contacts;
+    const bool threaded = threads > 1 && n >= settings_.parallel_min_pairs && b.impl->detect_by_particle();
+    if (threaded) cut_wall_ranges(wc, n, threads);
     wc.clear();
-    if (threads > 1 && n >= settings_.parallel_min_pairs && b.impl->detect_by_particle()) {
+    if (threaded) {
       // Each thread detects and computes the contacts of its own range of
       // particles (their forces, histories and stamps are its alone); the
       // ranges, joined in order, are detect()'s list: the same bits as one thread.
@@ -410,11 +430,14 @@ void Simulation::wall_forces() {
       for (WallContacts& part : wall_part_) part.clear();
 #pragma omp parallel num_threads(threads)
       {
-        const std::size_t r = omp_get_thread_num(), nr = omp_get_num_threads();
-        const std::size_t lo = n * r / nr, hi = n * (r + 1) / nr;
-        WallContacts& mine = wall_part_[r];
-        b.impl->detect_some(particles, std::span<const Index>(wall_range_.data() + lo, hi - lo), mine);
-        law(b, mine);
+        const int tid = omp_get_thread_num(), nt = omp_get_num_threads();
+        // OpenMP may give fewer threads than asked: a thread then takes several ranges.
+        for (int r = tid; r < threads; r += nt) {
+          const std::size_t lo = wall_cut_[r], hi = wall_cut_[r + 1];
+          WallContacts& mine = wall_part_[r];
+          b.impl->detect_some(particles, std::span<const Index>(wall_range_.data() + lo, hi - lo), mine);
+          law(b, mine);
+        }
       }
       for (const WallContacts& part : wall_part_) {
         wc.particle.insert(wc.particle.end(), part.particle.begin(), part.particle.end());
@@ -429,6 +452,33 @@ void Simulation::wall_forces() {
       law(b, wc);
     }
     b.impl->reactions(wc, particles);
+  }
+}
+
+// The threaded wall pass's particle ranges, one per thread, cut so that each
+// has about the same work: a unit per particle tested, and kLawCost per
+// contact (the law costs about that many tests), counted from the last
+// step's contacts, which hardly change in a step. Contacts crowd where a
+// wall is (particles are in cell order): equal counts of particles left one
+// thread with most of a platen's contacts. Any cut gives the same contacts.
+void Simulation::cut_wall_ranges(const WallContacts& last, std::size_t n, int ranges) {
+  constexpr double kLawCost = 16;
+  const std::vector<Index>& c = last.particle;  // ascending, as detect() lists them
+  auto work_below = [&](std::size_t s) {
+    return double(s) + kLawCost * double(std::lower_bound(c.begin(), c.end(), Index(s)) - c.begin());
+  };
+  const double total = work_below(n);
+  wall_cut_.assign(ranges + 1, n);
+  wall_cut_[0] = 0;
+  for (int r = 1; r < ranges; ++r) {
+    const double target = total * r / ranges;
+    std::size_t a = wall_cut_[r - 1], b = n;  // the first s with work_below(s) >= target
+    while (a < b) {
+      const std::size_t mid = a + (b - a) / 2;
+      if (work_below(mid) < target) a = mid + 1;
+      else b = mid;
+    }
+    wall_cut_[r] = a;
   }
 }
 

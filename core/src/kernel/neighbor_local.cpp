@@ -46,7 +46,7 @@ bool NeighborList::needs_rebuild(const Particles& p) const {
   if (n == 0) return false;
   const double half = 0.5 * skin_;
   const PastSkin moved{p.pos.data(), pos_at_build_.data(), p.radius.data(), radius_at_build_.data(), half, half * half};
-  if (threads_ > 1 && n > 20000) {
+  if (threads_ > 1 && n >= skin_test_min_) {
     // On the integrator's static halves: each thread reads the positions it
     // has just written. Read by the main thread alone, every line of the
     // other half had to be taken back by its core on the next drift (which
@@ -67,7 +67,7 @@ std::size_t NeighborList::past_skin(const Particles& p, std::vector<Index>& out)
   const std::size_t n = p.size();
   const double half = 0.5 * skin_;
   const PastSkin moved{p.pos.data(), pos_at_build_.data(), p.radius.data(), radius_at_build_.data(), half, half * half};
-  if (threads_ > 1 && n > 20000) {
+  if (threads_ > 1 && n >= skin_test_min_) {
     // Each thread its static half (as needs_rebuild), joined in thread order:
     // ascending, the same list with any thread count.
     std::vector<std::vector<Index>> part(threads_);

@@ -21,7 +21,7 @@ Simulation::Simulation(const KernelSettings& s) : settings_(s) {
 
 void Simulation::set_threads(int n) {
   settings_.threads = std::max(1, n);
-  neighbors.set_threads(settings_.threads);
+  neighbors.set_threads(settings_.threads, settings_.parallel_min_particles);
 }
 
 void Simulation::set_material(const Material& m) {
@@ -217,7 +217,8 @@ void Simulation::step() {
   // Fixed particles have inv_mass = 0 and keep their (prescribed) velocity.
   // The forces are used here for the last time: they start the next pass as
   // gravity alone, in this loop rather than another pass over the particles.
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n > 20000)
+  const std::size_t pmin = settings_.parallel_min_particles;
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n >= pmin)
   for (std::size_t i = 0; i < n; ++i) {
     v[i] += (h * im[i]) * f[i];
     w[i] += (h * ii[i]) * t[i];
@@ -247,7 +248,7 @@ void Simulation::step() {
   // Engulfed fragments removed above leave fewer particles; daughters born in
   // this pass come after n and already have their full-step velocity.
   const std::size_t n2 = std::min(n, particles.size());
-#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n2 > 20000)
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) if (n2 >= pmin)
   for (std::size_t i = 0; i < n2; ++i) {
     v[i] += (h * im[i]) * fc[i];
     w[i] += (h * ii[i]) * tc[i];

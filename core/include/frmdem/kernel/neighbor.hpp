@@ -28,7 +28,12 @@ class NeighborList {
   // Threads of the candidate search in build() (from 4096 particles on; the
   // list is the same with any count). The owner's count, not OpenMP's
   // default: a one-thread run next to others must not wake a second thread.
-  void set_threads(int n) { threads_ = std::max(1, n); }
+  // The skin tests go threaded from `min_particles` on (the integrator's
+  // threshold: each thread reads the positions it has just written).
+  void set_threads(int n, std::size_t min_particles = 20000) {
+    threads_ = std::max(1, n);
+    skin_test_min_ = min_particles;
+  }
   int threads() const { return threads_; }
 
   // Every pair with |x_i - x_j| < r_i + r_j + skin, each pair once.
@@ -119,6 +124,7 @@ class NeighborList {
  private:
   double skin_ = 0;
   int threads_ = 1;
+  std::size_t skin_test_min_ = 20000;
   double skin_at_build_ = 0;  // set_skin() after a build forces the next rebuild
   std::vector<Vec3> pos_at_build_;
   std::vector<double> radius_at_build_;

@@ -36,6 +36,8 @@ struct KernelSettings {
   // fewer particles than this the one-thread wall pass: waking threads costs
   // tens of microseconds, far more on a busy machine.
   std::size_t parallel_min_pairs = 4096;
+  // Fewer particles than this integrate (and test their skin) on one thread.
+  std::size_t parallel_min_particles = 4096;
   int sort_every = 50;     // re-sort particles for locality every this many rebuilds (0: never)
   // When no more than this share of the particles has moved past its skin,
   // only those are re-referenced (NeighborList::refresh) and the list is not
@@ -289,6 +291,8 @@ class Simulation {
   ContactResult wall_contact(BoundarySlot& b, const WallContacts& wc, std::size_t k, bool rolling);
   std::vector<Index> wall_range_;          // 0, 1, 2, ...: the particle ranges of the threaded wall pass
   std::vector<WallContacts> wall_part_;    // each thread's contacts there
+  std::vector<std::size_t> wall_cut_;      // the ranges' bounds in particles
+  void cut_wall_ranges(const WallContacts& last, std::size_t n, int ranges);
   void relax(std::vector<Index>& movers, std::size_t n_daughters, const std::vector<Daughter>& spec,
              const Relaxation& rel);
   double local_forces(std::span<const Index> movers);
