@@ -3,7 +3,8 @@
 # while the radii grow), consolidate to sigma_3 = 100 kPa, shear to 30 % axial
 # strain at inertial number 1e-3, grains breaking by the maximum contact force
 # criterion into expansion-method fragments (volume and mass conserved).
-# The README's default run with `type: dfm` in place of `type: expansion`.
+# The README's default run with `type: dfm` in place of `type: expansion`
+# and `output.max_overlap: 1.0` (below).
 # The README's default run: about 3.5 minutes on 2 cores. To stay quick it
 # breaks only grains of 1 mm and more (d_lim: 1 mm; Table 2's 0.25 d_min
 # lets fragments reach 37 um and the time step fall 9x, docs/validation.md)
@@ -73,4 +74,5 @@ protocol:
     output: {every: 0.25 ms, vtk_every: 10 ms}
 
 output:
-  max_overlap: 0.8               # G = 0.08 GPa: fragments of tens of micrometres in force chains overlap deeply
+  max_overlap: 1.0               # at 0.8 this run stopped in 5 of 6 rounding variants (neighbour order, re-sort
+                                 # interval): DFM daughters keep their parent's indentation (docs/validation.md)
