@@ -70,7 +70,10 @@ std::size_t NeighborList::past_skin(const Particles& p, std::vector<Index>& out)
   if (threads_ > 1 && n >= skin_test_min_) {
     // Each thread its static half (as needs_rebuild), joined in thread order:
     // ascending, the same list with any thread count.
-    std::vector<std::vector<Index>> part(threads_);
+    // Kept between calls: this runs every step.
+    std::vector<std::vector<Index>>& part = past_part_;
+    part.resize(threads_);
+    for (auto& v : part) v.clear();
 #pragma omp parallel num_threads(threads_)
     {
       std::vector<Index>& mine = part[omp_get_thread_num()];
@@ -87,7 +90,8 @@ std::size_t NeighborList::past_skin(const Particles& p, std::vector<Index>& out)
 }
 
 void NeighborList::refresh(const Particles& p, std::span<const Index> which) {
-  std::vector<double> reach(which.size());
+  std::vector<double>& reach = refresh_reach_;
+  reach.resize(which.size());
   // The reference radius never shrinks: it may cover growth still to come.
   for (std::size_t k = 0; k < which.size(); ++k) reach[k] = std::max(p.radius[which[k]], radius_at_build_[which[k]]);
   insert_local(p, which, reach);
@@ -144,7 +148,7 @@ void NeighborList::insert_local(const Particles& p, std::span<const Index> which
       fresh_.push_back(d);
     }
   }
-  std::vector<Index> cand;
+  std::vector<Index>& cand = cand_;
   for (std::size_t k = 0; k < which.size(); ++k) {
     const Index d = which[k];
     cand.clear();

@@ -139,6 +139,11 @@ class NeighborList {
   std::unordered_map<Index, std::vector<std::uint32_t>> local_inc_;  // local pairs per particle
   std::unordered_set<std::uint64_t> local_keys_;                      // (lo << 32) | hi of local pairs
   bool has_pair(Index a, Index b) const;
+  // Scratch of past_skin (per thread), refresh and insert_local: they run
+  // step after step, so nothing is allocated there.
+  mutable std::vector<std::vector<Index>> past_part_;
+  std::vector<double> refresh_reach_;
+  std::vector<Index> cand_;
   // Scratch kept between builds to avoid reallocation.
   struct Scratch;
   std::shared_ptr<Scratch> scratch_;
