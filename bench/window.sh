@@ -9,8 +9,8 @@
 #
 # The breakage scene of docs/benchmarks.md: the 1 MPa DFM example stopped at
 # step 200 000 (4 minutes on one core; 14 195 particles, breaking), then
-#   FRMDEM_STOP_AT_STEP=200000 build/bin/frmdem run examples/triaxial_dfm.yaml --out /tmp/scene --threads 1
-#   bench/window.sh /tmp/scene examples/triaxial_dfm.yaml 40000 build/bin/frmdem --threads 1
+#   FRMDEM_STOP_AT_STEP=200000 build/bin/frmdem run examples/triaxial_dfm.yaml --out scene --threads 1
+#   bench/window.sh scene examples/triaxial_dfm.yaml 40000 build/bin/frmdem --threads 1
 set -euo pipefail
 if [ $# -lt 4 ]; then sed -n '2,14p' "$0"; exit 2; fi
 src=$1 run=$2 steps=$3 bin=$4
